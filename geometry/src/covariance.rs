@@ -40,8 +40,12 @@ impl PoseWithCovariance {
             .copy_from(&(-skew(&rotated_b_translation)));
 
         let mut jacobian_b = Matrix6::zeros();
-        jacobian_b.fixed_view_mut::<3, 3>(0, 0).copy_from(&rotation_a);
-        jacobian_b.fixed_view_mut::<3, 3>(3, 3).copy_from(&rotation_a);
+        jacobian_b
+            .fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&rotation_a);
+        jacobian_b
+            .fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&rotation_a);
 
         let covariance = jacobian_a * self.covariance * jacobian_a.transpose()
             + jacobian_b * mid_from_child.covariance * jacobian_b.transpose();
@@ -78,7 +82,10 @@ impl PoseWithCovariance {
     pub fn sigmas(&self) -> (f64, f64) {
         let translation: Matrix3<f64> = self.covariance.fixed_view::<3, 3>(0, 0).into();
         let rotation: Matrix3<f64> = self.covariance.fixed_view::<3, 3>(3, 3).into();
-        (translation.trace().max(0.0).sqrt(), rotation.trace().max(0.0).sqrt())
+        (
+            translation.trace().max(0.0).sqrt(),
+            rotation.trace().max(0.0).sqrt(),
+        )
     }
 }
 

@@ -19,8 +19,8 @@ mod pose;
 pub use covariance::{nees, PoseWithCovariance};
 pub use fusion::fuse_information_weighted;
 pub use pose::{
-    perturb, pose_error, pose_from_rotation_translation, quaternion_xyzw, rotation_error_rad,
-    skew, translation_error_m, unit_quaternion_from_xyzw,
+    perturb, pose_error, pose_from_rotation_translation, quaternion_xyzw, rotation_error_rad, skew,
+    translation_error_m, unit_quaternion_from_xyzw,
 };
 
 /// A rigid transform `parent_from_child`.

@@ -12,7 +12,8 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 /// Applies a perturbation `(δt, δθ)`: `t + δt`, `exp(δθ) R`.
 pub fn perturb(pose: &Pose, delta: &Tangent6) -> Pose {
     let delta_translation = Vector3::new(delta[0], delta[1], delta[2]);
-    let delta_rotation = UnitQuaternion::from_scaled_axis(Vector3::new(delta[3], delta[4], delta[5]));
+    let delta_rotation =
+        UnitQuaternion::from_scaled_axis(Vector3::new(delta[3], delta[4], delta[5]));
     Pose::from_parts(
         Translation3::from(pose.translation.vector + delta_translation),
         delta_rotation * pose.rotation,
@@ -80,7 +81,10 @@ mod tests {
     #[test]
     fn perturbing_by_the_error_recovers_the_truth() {
         let estimate = some_pose();
-        let truth = perturb(&estimate, &Tangent6::new(0.01, -0.02, 0.005, 0.03, -0.01, 0.02));
+        let truth = perturb(
+            &estimate,
+            &Tangent6::new(0.01, -0.02, 0.005, 0.03, -0.01, 0.02),
+        );
         let recovered = perturb(&estimate, &pose_error(&truth, &estimate));
         assert!(translation_error_m(&truth, &recovered) < 1e-12);
         assert!(rotation_error_rad(&truth, &recovered) < 1e-12);

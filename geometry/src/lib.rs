@@ -12,10 +12,12 @@
 //! This crate is the only place where SE(3) algebra and covariance propagation
 //! live; every other crate calls it.
 
+mod camera;
 mod covariance;
 mod fusion;
 mod pose;
 
+pub use camera::CameraModel;
 pub use covariance::{nees, PoseWithCovariance};
 pub use fusion::fuse_information_weighted;
 pub use pose::{

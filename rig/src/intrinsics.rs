@@ -109,6 +109,13 @@ impl Intrinsics {
         (k[(0, 0)], k[(1, 1)], k[(0, 2)], k[(1, 2)])
     }
 
+    /// The camera model for projection (the tilt terms of a 14-coefficient
+    /// model are dropped).
+    pub fn camera_model(&self) -> geometry::CameraModel {
+        let (fx, fy, cx, cy) = self.focal_and_centre();
+        geometry::CameraModel::new(fx, fy, cx, cy, &self.distortion)
+    }
+
     /// The OpenCV FileStorage YAML text of these intrinsics.
     pub fn to_opencv_yaml(&self) -> String {
         format!(

@@ -1,0 +1,171 @@
+//! The candidate search: dark convex quadrilaterals in a thresholded image.
+//! It runs once per image, whatever the number of dictionaries — reading the
+//! code of a candidate is cheap, finding candidates is not.
+
+use nalgebra::Point2;
+use opencv::core::{Mat, Point, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use crate::CharucoError;
+
+/// Tuning of the candidate search.
+#[derive(Debug, Clone)]
+pub struct CandidateParams {
+    /// Adaptive-threshold window sizes (odd, px); one pass each.
+    pub threshold_windows_px: Vec<i32>,
+    /// A pixel is dark when this many gray levels below its window's mean.
+    pub threshold_offset: f64,
+    /// Smallest marker perimeter considered, px (a 5×5 marker needs about
+    /// 2 px per cell to be read).
+    pub min_perimeter_px: f64,
+    /// Polygon approximation tolerance as a share of the perimeter.
+    pub polygon_accuracy: f64,
+    /// Candidates closer than this to the image border are dropped, px.
+    pub min_border_distance_px: f64,
+}
+
+impl Default for CandidateParams {
+    fn default() -> Self {
+        CandidateParams {
+            threshold_windows_px: vec![11, 31],
+            threshold_offset: 7.0,
+            min_perimeter_px: 36.0,
+            polygon_accuracy: 0.04,
+            min_border_distance_px: 3.0,
+        }
+    }
+}
+
+/// A quadrilateral whose corners run clockwise on screen (image y down),
+/// from an arbitrary first corner, whole-pixel accurate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quad {
+    pub corners: [Point2<f64>; 4],
+}
+
+impl Quad {
+    /// Perimeter, px.
+    pub fn perimeter(&self) -> f64 {
+        (0..4)
+            .map(|k| (self.corners[(k + 1) % 4] - self.corners[k]).norm())
+            .sum()
+    }
+
+    /// Centroid of the corners.
+    pub fn centre(&self) -> Point2<f64> {
+        let sum = self
+            .corners
+            .iter()
+            .fold(nalgebra::Vector2::zeros(), |sum, corner| {
+                sum + corner.coords
+            });
+        Point2::from(sum / 4.0)
+    }
+}
+
+/// Finds candidate quads in an 8-bit gray image.
+pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, CharucoError> {
+    let width = f64::from(gray.cols());
+    let height = f64::from(gray.rows());
+    let max_perimeter_px = 4.0 * width.max(height);
+    let mut quads: Vec<Quad> = Vec::new();
+    let mut thresholded = Mat::default();
+    for &window in &params.threshold_windows_px {
+        imgproc::adaptive_threshold(
+            gray,
+            &mut thresholded,
+            255.0,
+            imgproc::ADAPTIVE_THRESH_MEAN_C,
+            imgproc::THRESH_BINARY_INV,
+            window,
+            params.threshold_offset,
+        )
+        .map_err(CharucoError::opencv("adaptiveThreshold"))?;
+        let mut contours: Vector<Vector<Point>> = Vector::new();
+        imgproc::find_contours(
+            &thresholded,
+            &mut contours,
+            imgproc::RETR_LIST,
+            imgproc::CHAIN_APPROX_NONE,
+            Point::new(0, 0),
+        )
+        .map_err(CharucoError::opencv("findContours"))?;
+        let mut polygon: Vector<Point> = Vector::new();
+        for contour in contours.iter() {
+            let length = contour.len() as f64;
+            if length < params.min_perimeter_px || length > max_perimeter_px {
+                continue;
+            }
+            imgproc::approx_poly_dp(
+                &contour,
+                &mut polygon,
+                length * params.polygon_accuracy,
+                true,
+            )
+            .map_err(CharucoError::opencv("approxPolyDP"))?;
+            if polygon.len() != 4
+                || !imgproc::is_contour_convex(&polygon)
+                    .map_err(CharucoError::opencv("isContourConvex"))?
+            {
+                continue;
+            }
+            let mut corners = [Point2::origin(); 4];
+            for (slot, point) in corners.iter_mut().zip(polygon.iter()) {
+                *slot = Point2::new(f64::from(point.x), f64::from(point.y));
+            }
+            if let Some(quad) = accept_quad(corners, width, height, params) {
+                if !is_duplicate(&quads, &quad) {
+                    quads.push(quad);
+                }
+            }
+        }
+    }
+    Ok(quads)
+}
+
+fn accept_quad(
+    mut corners: [Point2<f64>; 4],
+    width: f64,
+    height: f64,
+    params: &CandidateParams,
+) -> Option<Quad> {
+    let perimeter: f64 = (0..4)
+        .map(|k| (corners[(k + 1) % 4] - corners[k]).norm())
+        .sum();
+    // Corners closer than 5 % of the perimeter make a sliver, not a marker.
+    let min_side = 0.05 * perimeter;
+    for a in 0..4 {
+        for b in a + 1..4 {
+            if (corners[a] - corners[b]).norm() < min_side {
+                return None;
+            }
+        }
+    }
+    let margin = params.min_border_distance_px;
+    if corners.iter().any(|c| {
+        c.x < margin || c.y < margin || c.x > width - 1.0 - margin || c.y > height - 1.0 - margin
+    }) {
+        return None;
+    }
+    let first = corners[1] - corners[0];
+    let second = corners[2] - corners[0];
+    if first.x * second.y - first.y * second.x < 0.0 {
+        corners.swap(1, 3);
+    }
+    Some(Quad { corners })
+}
+
+/// The same outline found again (by the other threshold window, or as the
+/// hole inside a dark ring) is kept once.
+fn is_duplicate(quads: &[Quad], quad: &Quad) -> bool {
+    let tolerance = 0.04 * quad.perimeter();
+    quads.iter().any(|other| {
+        quad.corners.iter().all(|corner| {
+            other
+                .corners
+                .iter()
+                .any(|other_corner| (corner - other_corner).norm() < tolerance)
+        })
+    })
+}

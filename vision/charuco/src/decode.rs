@@ -1,0 +1,220 @@
+//! Reading a candidate quad's cells and looking the code up in every
+//! dictionary of the rig that has that many bits.
+
+use nalgebra::Point2;
+
+use crate::candidates::Quad;
+use crate::dictionary::{pack_bits, CodeBook};
+use crate::gray_image::GrayImage;
+use crate::homography::Homography;
+
+/// Share of the border cells that may read white (OpenCV allows 0.35; with
+/// four dictionaries searched at once we are stricter).
+const MAX_BORDER_ERROR_RATE: f64 = 0.15;
+/// Gray levels between the dark and bright cell groups below which a quad is
+/// not a printed marker.
+const MIN_CELL_CONTRAST: f64 = 20.0;
+/// Cell samples at these offsets from the cell centre, in cells: the centre
+/// region, away from the blur of neighbouring cells.
+const CELL_SAMPLE_OFFSETS: [f64; 3] = [-0.22, 0.0, 0.22];
+
+/// Whether printed markers are black on white, white on black, or either.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum MarkerPolarity {
+    /// Black border on a white surround (the usual print).
+    #[default]
+    BlackOnWhite,
+    /// White border on black (e.g. the caliscope board).
+    WhiteOnBlack,
+    /// Try both.
+    Either,
+}
+
+/// A marker whose code was read: corners in the marker's own order TL, TR,
+/// BR, BL (still whole-pixel accurate).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DecodedMarker {
+    /// Index of the code book (dictionary) in the detector's list.
+    pub book: usize,
+    pub id: u32,
+    pub corners: [Point2<f64>; 4],
+    pub bit_errors: u32,
+    /// True when the marker is printed white on black.
+    pub inverted: bool,
+    /// Mean gray level of the border cells' colour (dark for a black-on-white
+    /// marker) and of the other colour (the surround's).
+    pub inside_level: f64,
+    pub outside_level: f64,
+}
+
+/// Reads `quad` for every bit size present in `books` and returns the best
+/// match, if any.
+pub fn decode_quad(
+    image: &GrayImage,
+    quad: &Quad,
+    books: &[CodeBook],
+    polarity: MarkerPolarity,
+) -> Option<DecodedMarker> {
+    let mut sizes: Vec<u32> = books
+        .iter()
+        .map(|book| book.dictionary.marker_bits)
+        .collect();
+    sizes.sort_unstable();
+    sizes.dedup();
+    let mut best: Option<DecodedMarker> = None;
+    for bits in sizes {
+        let Some(cells) = read_cells(image, quad, bits as usize + 2) else {
+            continue;
+        };
+        for &inverted in inversions(polarity) {
+            let Some(code) = code_from_cells(&cells, bits as usize, inverted) else {
+                continue;
+            };
+            for (book_index, book) in books.iter().enumerate() {
+                if book.dictionary.marker_bits != bits {
+                    continue;
+                }
+                let Some(found) = book.identify(code.word) else {
+                    continue;
+                };
+                if best
+                    .as_ref()
+                    .is_some_and(|best| best.bit_errors <= found.bit_errors)
+                {
+                    continue;
+                }
+                // Turning the read grid clockwise `rotation` times makes it
+                // upright, so the marker's corner j is the quad's corner j − rotation.
+                let corners = std::array::from_fn(|j| quad.corners[(j + 4 - found.rotation) % 4]);
+                best = Some(DecodedMarker {
+                    book: book_index,
+                    id: found.id,
+                    corners,
+                    bit_errors: found.bit_errors,
+                    inverted,
+                    inside_level: code.inside_level,
+                    outside_level: code.outside_level,
+                });
+            }
+        }
+    }
+    best
+}
+
+fn inversions(polarity: MarkerPolarity) -> &'static [bool] {
+    match polarity {
+        MarkerPolarity::BlackOnWhite => &[false],
+        MarkerPolarity::WhiteOnBlack => &[true],
+        MarkerPolarity::Either => &[false, true],
+    }
+}
+
+/// Mean gray level of each cell of a `side`×`side` grid spanning the quad.
+fn read_cells(image: &GrayImage, quad: &Quad, side: usize) -> Option<Vec<f64>> {
+    let extent = side as f64;
+    let grid_corners = [
+        Point2::new(0.0, 0.0),
+        Point2::new(extent, 0.0),
+        Point2::new(extent, extent),
+        Point2::new(0.0, extent),
+    ];
+    let homography = Homography::from_four_points(&grid_corners, &quad.corners)?;
+    let mut cells = Vec::with_capacity(side * side);
+    for row in 0..side {
+        for column in 0..side {
+            let mut sum = 0.0;
+            for dy in CELL_SAMPLE_OFFSETS {
+                for dx in CELL_SAMPLE_OFFSETS {
+                    let pixel = homography
+                        .apply(Point2::new(column as f64 + 0.5 + dx, row as f64 + 0.5 + dy));
+                    sum += image.sample(pixel.x, pixel.y)?;
+                }
+            }
+            cells.push(sum / 9.0);
+        }
+    }
+    Some(cells)
+}
+
+struct ReadCode {
+    word: u64,
+    inside_level: f64,
+    outside_level: f64,
+}
+
+/// Splits the cells into dark and bright (Otsu), checks the border and packs
+/// the inner bits (`true` = white, as OpenCV's dictionaries store them).
+fn code_from_cells(cells: &[f64], bits: usize, inverted: bool) -> Option<ReadCode> {
+    let threshold = otsu_threshold(cells)?;
+    let side = bits + 2;
+    let dark: Vec<f64> = cells.iter().copied().filter(|v| *v < threshold).collect();
+    let bright: Vec<f64> = cells.iter().copied().filter(|v| *v >= threshold).collect();
+    let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len().max(1) as f64;
+    let (dark_level, bright_level) = (mean(&dark), mean(&bright));
+    if bright.is_empty() || dark.is_empty() || bright_level - dark_level < MIN_CELL_CONTRAST {
+        return None;
+    }
+    let is_white = |value: f64| (value >= threshold) != inverted;
+    let mut border_errors = 0usize;
+    let border_cells = 4 * side - 4;
+    for row in 0..side {
+        for column in 0..side {
+            let on_border = row == 0 || column == 0 || row == side - 1 || column == side - 1;
+            if on_border && is_white(cells[row * side + column]) {
+                border_errors += 1;
+            }
+        }
+    }
+    if border_errors as f64 > MAX_BORDER_ERROR_RATE * border_cells as f64 {
+        return None;
+    }
+    let mut inner = Vec::with_capacity(bits * bits);
+    for row in 1..=bits {
+        for column in 1..=bits {
+            inner.push(is_white(cells[row * side + column]));
+        }
+    }
+    Some(ReadCode {
+        word: pack_bits(&inner),
+        inside_level: if inverted { bright_level } else { dark_level },
+        outside_level: if inverted { dark_level } else { bright_level },
+    })
+}
+
+/// The threshold maximising the between-class variance of the values.
+fn otsu_threshold(values: &[f64]) -> Option<f64> {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let count = sorted.len() as f64;
+    let total: f64 = sorted.iter().sum();
+    let mut below_sum = 0.0;
+    let mut best: Option<(f64, f64)> = None;
+    for split in 1..sorted.len() {
+        below_sum += sorted[split - 1];
+        if sorted[split] - sorted[split - 1] < 1e-9 {
+            continue;
+        }
+        let below = split as f64;
+        let above = count - below;
+        let mean_below = below_sum / below;
+        let mean_above = (total - below_sum) / above;
+        let between = below * above * (mean_above - mean_below).powi(2);
+        if best.is_none_or(|(score, _)| between > score) {
+            best = Some((between, 0.5 * (sorted[split - 1] + sorted[split])));
+        }
+    }
+    best.map(|(_, threshold)| threshold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn otsu_separates_two_clusters() {
+        let values = [10.0, 12.0, 11.0, 200.0, 190.0, 205.0];
+        let threshold = otsu_threshold(&values).expect("two groups");
+        assert!(threshold > 12.0 && threshold < 190.0);
+        assert!(otsu_threshold(&[5.0, 5.0]).is_none());
+    }
+}

@@ -1,0 +1,428 @@
+//! The per-camera detector of a whole rig: one candidate search for all
+//! dictionaries, codes read once per bit size, sub-pixel corners, ChArUco
+//! corners from the board's own model, and one joint pose per target.
+
+use std::collections::HashMap;
+
+use geometry::CameraModel;
+use nalgebra::{Point2, Point3};
+use opencv::core::Mat;
+use opencv::imgproc;
+use opencv::prelude::*;
+use rig::{CharucoSpec, Rig, TargetSpec};
+
+use crate::candidates::{find_quads, CandidateParams};
+use crate::decode::{decode_quad, DecodedMarker, MarkerPolarity};
+use crate::dictionary::CodeBook;
+use crate::edge_lines::{refine_corners, EdgeGeometry};
+use crate::gray_image::GrayImage;
+use crate::pnp::{solve_pose, PointObservation, PoseEstimate, PoseRejection, PoseSolverParams};
+use crate::saddle::{refine_saddle, SaddleWindow};
+use crate::CharucoError;
+
+/// White margin assumed outside a single marker's border, in code cells, when
+/// the rig does not say (the benchmark's cut-out sheets leave 0.45 cells).
+const ASSUMED_QUIET_ZONE_CELLS: f64 = 0.4;
+/// Fewest markers for a marker square or set: one alone flips (pitfall 6).
+const MIN_MARKERS_PER_TARGET: usize = 2;
+/// Fewest board markers to predict ChArUco corners from.
+const MIN_BOARD_MARKERS: usize = 2;
+/// Fewest ChArUco corners for a board pose.
+const MIN_CHARUCO_CORNERS: usize = 6;
+/// A saddle that lands farther than this share of a square from its
+/// prediction belongs to something else.
+const MAX_SADDLE_SHIFT_SQUARES: f64 = 0.2;
+
+/// Tuning of the detector.
+#[derive(Debug, Clone, Default)]
+pub struct DetectorParams {
+    pub candidates: CandidateParams,
+    pub polarity: MarkerPolarity,
+    pub solver: PoseSolverParams,
+}
+
+/// A rig marker found in the image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MarkerDetection {
+    /// Index of the target in the rig.
+    pub target: usize,
+    pub id: u32,
+    /// Sub-pixel corners TL, TR, BR, BL.
+    pub corners_px: [Point2<f64>; 4],
+}
+
+/// A ChArUco corner found in the image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CharucoCorner {
+    pub id: u32,
+    pub pixel: Point2<f64>,
+}
+
+/// What became of one target in one image.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TargetOutcome {
+    /// No marker of the target was seen.
+    NotSeen,
+    /// Seen, but no trustworthy pose.
+    Rejected(PoseRejection),
+    /// A pose.
+    Pose(PoseEstimate),
+}
+
+/// One target's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TargetResult {
+    pub target: usize,
+    pub markers_seen: usize,
+    /// ChArUco corners used (boards only).
+    pub charuco_corners: Vec<CharucoCorner>,
+    pub outcome: TargetOutcome,
+}
+
+/// Everything found in one image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImageDetections {
+    pub markers: Vec<MarkerDetection>,
+    /// Candidates read as a code of a rig dictionary that no target uses.
+    pub foreign_markers: usize,
+    /// Markers whose corners could not be refined (dropped).
+    pub unrefined_markers: usize,
+    pub targets: Vec<TargetResult>,
+}
+
+struct TargetModel {
+    spec: TargetSpec,
+    /// Marker id → corners in the target frame.
+    corners_by_id: HashMap<u32, [Point3<f64>; 4]>,
+}
+
+/// A detector for one camera of a rig, built once and reused per frame.
+pub struct RigDetector {
+    camera_name: String,
+    camera: CameraModel,
+    image_size: (u32, u32),
+    intrinsics_path: String,
+    books: Vec<CodeBook>,
+    targets: Vec<TargetModel>,
+    /// (code book, id) → target index.
+    owner: HashMap<(usize, u32), usize>,
+    params: DetectorParams,
+}
+
+impl RigDetector {
+    /// Builds the detector of camera `camera_name` of `rig`.
+    pub fn new(
+        rig: &Rig,
+        camera_name: &str,
+        params: DetectorParams,
+    ) -> Result<RigDetector, CharucoError> {
+        let camera_spec =
+            rig.camera(camera_name)
+                .ok_or_else(|| CharucoError::UnsupportedImage {
+                    reason: format!("the rig has no camera {camera_name:?}"),
+                })?;
+        let dictionaries = rig.dictionaries();
+        let books = dictionaries
+            .iter()
+            .map(|dictionary| CodeBook::new(*dictionary))
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut targets = Vec::new();
+        let mut owner = HashMap::new();
+        for (index, spec) in rig.targets.iter().enumerate() {
+            let book = dictionaries
+                .iter()
+                .position(|dictionary| *dictionary == spec.dictionary)
+                .unwrap_or_default();
+            let mut corners_by_id = HashMap::new();
+            for marker in spec.markers() {
+                owner.insert((book, marker.id), index);
+                corners_by_id.insert(marker.id, marker.corners_in_target);
+            }
+            targets.push(TargetModel {
+                spec: spec.clone(),
+                corners_by_id,
+            });
+        }
+        let intrinsics = &camera_spec.intrinsics;
+        Ok(RigDetector {
+            camera_name: camera_name.to_string(),
+            camera: intrinsics.camera_model(),
+            image_size: (intrinsics.image_width, intrinsics.image_height),
+            intrinsics_path: camera_spec.intrinsics_path.display().to_string(),
+            books,
+            targets,
+            owner,
+            params,
+        })
+    }
+
+    /// The camera model the detector projects with.
+    pub fn camera(&self) -> &CameraModel {
+        &self.camera
+    }
+
+    /// Detects every target in an 8-bit image (gray or BGR).
+    pub fn detect(&self, image: &Mat) -> Result<ImageDetections, CharucoError> {
+        let (width, height) = (image.cols() as u32, image.rows() as u32);
+        if (width, height) != self.image_size {
+            return Err(CharucoError::ImageSizeMismatch {
+                camera: self.camera_name.clone(),
+                width,
+                height,
+                expected_width: self.image_size.0,
+                expected_height: self.image_size.1,
+                intrinsics: self.intrinsics_path.clone(),
+            });
+        }
+        let gray_mat = to_gray(image)?;
+        let gray = GrayImage::from_mat(&gray_mat)?;
+        let quads = find_quads(&gray_mat, &self.params.candidates)?;
+        let decoded: Vec<DecodedMarker> = quads
+            .iter()
+            .filter_map(|quad| decode_quad(&gray, quad, &self.books, self.params.polarity))
+            .collect();
+        let (markers, foreign_markers, unrefined_markers) = self.refine_markers(&gray, decoded);
+        let targets = (0..self.targets.len())
+            .map(|index| self.solve_target(&gray, index, &markers))
+            .collect();
+        Ok(ImageDetections {
+            markers,
+            foreign_markers,
+            unrefined_markers,
+            targets,
+        })
+    }
+
+    fn refine_markers(
+        &self,
+        gray: &GrayImage,
+        decoded: Vec<DecodedMarker>,
+    ) -> (Vec<MarkerDetection>, usize, usize) {
+        let mut best_by_key: HashMap<(usize, u32), DecodedMarker> = HashMap::new();
+        let mut foreign = 0;
+        for marker in decoded {
+            let key = (marker.book, marker.id);
+            if !self.owner.contains_key(&key) {
+                foreign += 1;
+                continue;
+            }
+            let keep = best_by_key.get(&key).is_none_or(|kept| {
+                (marker.bit_errors, -perimeter(&marker.corners))
+                    < (kept.bit_errors, -perimeter(&kept.corners))
+            });
+            if keep {
+                best_by_key.insert(key, marker);
+            }
+        }
+        let mut markers = Vec::new();
+        let mut unrefined = 0;
+        let mut keys: Vec<(usize, u32)> = best_by_key.keys().copied().collect();
+        keys.sort_unstable();
+        for key in keys {
+            let Some(marker) = best_by_key.get(&key) else {
+                continue;
+            };
+            let Some(&target) = self.owner.get(&key) else {
+                continue;
+            };
+            let geometry = self.edge_geometry(target, marker);
+            match refine_corners(gray, &self.camera, &marker.corners, geometry) {
+                Some(corners_px) => markers.push(MarkerDetection {
+                    target,
+                    id: marker.id,
+                    corners_px,
+                }),
+                None => unrefined += 1,
+            }
+        }
+        (markers, foreign, unrefined)
+    }
+
+    fn edge_geometry(&self, target: usize, marker: &DecodedMarker) -> EdgeGeometry {
+        let model = &self.targets[target];
+        let cells = f64::from(model.spec.dictionary.marker_bits + 2);
+        let cell_px = perimeter(&marker.corners) / 4.0 / cells;
+        let quiet_zone_cells = match model.spec.charuco() {
+            Some(board) => {
+                let cell_m = board.marker_length_m / cells;
+                0.5 * (board.square_length_m - board.marker_length_m) / cell_m
+            }
+            None => ASSUMED_QUIET_ZONE_CELLS,
+        };
+        EdgeGeometry::for_marker(
+            cell_px,
+            quiet_zone_cells,
+            marker.inside_level,
+            marker.outside_level,
+        )
+    }
+
+    fn solve_target(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        markers: &[MarkerDetection],
+    ) -> TargetResult {
+        let model = &self.targets[index];
+        let seen: Vec<&MarkerDetection> = markers.iter().filter(|m| m.target == index).collect();
+        let mut result = TargetResult {
+            target: index,
+            markers_seen: seen.len(),
+            charuco_corners: Vec::new(),
+            outcome: TargetOutcome::NotSeen,
+        };
+        if seen.is_empty() {
+            return result;
+        }
+        let marker_points: Vec<PointObservation> = seen
+            .iter()
+            .flat_map(|marker| {
+                let corners = model
+                    .corners_by_id
+                    .get(&marker.id)
+                    .copied()
+                    .unwrap_or_default();
+                corners
+                    .into_iter()
+                    .zip(marker.corners_px)
+                    .map(|(point_in_target, pixel)| PointObservation {
+                        point_in_target,
+                        pixel,
+                    })
+            })
+            .collect();
+        let Some(board) = model.spec.charuco() else {
+            result.outcome = if seen.len() < MIN_MARKERS_PER_TARGET {
+                TargetOutcome::Rejected(PoseRejection::TooFewPoints {
+                    found: marker_points.len(),
+                    needed: 4 * MIN_MARKERS_PER_TARGET,
+                })
+            } else {
+                outcome(solve_pose(
+                    &marker_points,
+                    &self.camera,
+                    &self.params.solver,
+                ))
+            };
+            return result;
+        };
+        if seen.len() < MIN_BOARD_MARKERS {
+            result.outcome = TargetOutcome::Rejected(PoseRejection::TooFewPoints {
+                found: 4 * seen.len(),
+                needed: 4 * MIN_BOARD_MARKERS,
+            });
+            return result;
+        }
+        let predictor = match solve_pose(&marker_points, &self.camera, &self.params.solver) {
+            Ok(estimate) => estimate,
+            Err(rejection) => {
+                result.outcome = TargetOutcome::Rejected(rejection);
+                return result;
+            }
+        };
+        let seen_ids: Vec<u32> = seen.iter().map(|m| m.id).collect();
+        let corners = self.charuco_corners(gray, board, &predictor, &seen_ids);
+        let observations: Vec<PointObservation> = corners
+            .iter()
+            .map(|corner| PointObservation {
+                point_in_target: board.corner_in_board(corner.id),
+                pixel: corner.pixel,
+            })
+            .collect();
+        let solver = PoseSolverParams {
+            min_points: MIN_CHARUCO_CORNERS,
+            ..self.params.solver
+        };
+        result.outcome = outcome(solve_pose(&observations, &self.camera, &solver));
+        result.charuco_corners = corners;
+        result
+    }
+
+    /// ChArUco corners next to a seen marker, predicted from the markers'
+    /// pose with the full camera model (never by local homographies) and
+    /// refined as saddle points.
+    fn charuco_corners(
+        &self,
+        gray: &GrayImage,
+        board: &CharucoSpec,
+        predictor: &PoseEstimate,
+        seen_ids: &[u32],
+    ) -> Vec<CharucoCorner> {
+        let camera_from_board = predictor.camera_from_target.pose;
+        let gap_m = 0.5 * (board.square_length_m - board.marker_length_m);
+        let mut corners = Vec::new();
+        for id in 0..board.corner_count() {
+            let around = board.markers_around_corner(id);
+            if !around.iter().any(|marker| seen_ids.contains(marker)) {
+                continue;
+            }
+            let corner_in_board = board.corner_in_board(id);
+            let project = |offset_x: f64, offset_y: f64| {
+                self.camera.project(
+                    &(camera_from_board
+                        * Point3::new(
+                            corner_in_board.x + offset_x,
+                            corner_in_board.y + offset_y,
+                            0.0,
+                        )),
+                )
+            };
+            let (Some(predicted), Some(along_x), Some(along_y)) =
+                (project(0.0, 0.0), project(gap_m, 0.0), project(0.0, gap_m))
+            else {
+                continue;
+            };
+            if !gray.contains(predicted.x, predicted.y, 8.0) {
+                continue;
+            }
+            let gap_px = (along_x - predicted)
+                .norm()
+                .min((along_y - predicted).norm());
+            let square_px = gap_px * board.square_length_m / gap_m;
+            let Some(refined) = refine_saddle(gray, predicted, SaddleWindow::for_gap(gap_px))
+            else {
+                continue;
+            };
+            if (refined - predicted).norm() > (MAX_SADDLE_SHIFT_SQUARES * square_px).max(1.0) {
+                continue;
+            }
+            corners.push(CharucoCorner { id, pixel: refined });
+        }
+        corners
+    }
+}
+
+fn outcome(result: Result<PoseEstimate, PoseRejection>) -> TargetOutcome {
+    match result {
+        Ok(estimate) => TargetOutcome::Pose(estimate),
+        Err(rejection) => TargetOutcome::Rejected(rejection),
+    }
+}
+
+fn perimeter(corners: &[Point2<f64>; 4]) -> f64 {
+    (0..4)
+        .map(|k| (corners[(k + 1) % 4] - corners[k]).norm())
+        .sum()
+}
+
+/// A continuous one-channel copy (or the image itself when it already is one).
+fn to_gray(image: &Mat) -> Result<Mat, CharucoError> {
+    match image.channels() {
+        1 if image.is_continuous() => image.try_clone().map_err(CharucoError::opencv("clone")),
+        1 => image.try_clone().map_err(CharucoError::opencv("clone")),
+        3 | 4 => {
+            let code = if image.channels() == 3 {
+                imgproc::COLOR_BGR2GRAY
+            } else {
+                imgproc::COLOR_BGRA2GRAY
+            };
+            let mut gray = Mat::default();
+            imgproc::cvt_color(image, &mut gray, code, 0)
+                .map_err(CharucoError::opencv("cvtColor"))?;
+            Ok(gray)
+        }
+        channels => Err(CharucoError::UnsupportedImage {
+            reason: format!("{channels} channels"),
+        }),
+    }
+}

@@ -1,0 +1,36 @@
+//! Marker and ChArUco detection with sub-pixel corners, and joint target
+//! poses with covariance.
+//!
+//! # Conventions
+//! - Board and target frames are the contract's (`rig` crate); for
+//!   `layout = "opencv"` the board frame equals OpenCV 4.6's `CharucoBoard`
+//!   object-point frame.
+//! - Marker corners in aruco order (TL, TR, BR, BL), raw distorted pixels,
+//!   OpenCV's pixel convention (integer coordinates are pixel centres).
+//! - Poses are `parent_from_child`; covariance order (x, y, z, rot_x, rot_y,
+//!   rot_z), m²/rad², errors about the parent's axes (`geometry` crate).
+
+mod candidates;
+mod cv_adapter;
+mod decode;
+mod detector;
+mod dictionary;
+mod edge_lines;
+mod error;
+mod gray_image;
+mod homography;
+mod pnp;
+mod saddle;
+
+pub use candidates::{find_quads, CandidateParams, Quad};
+pub use decode::{decode_quad, DecodedMarker, MarkerPolarity};
+pub use detector::{
+    CharucoCorner, DetectorParams, ImageDetections, MarkerDetection, RigDetector, TargetOutcome,
+    TargetResult,
+};
+pub use dictionary::{draw_marker_cells, opencv_dictionary, CodeBook, CodeMatch};
+pub use edge_lines::{refine_corners, EdgeGeometry};
+pub use error::CharucoError;
+pub use gray_image::GrayImage;
+pub use pnp::{solve_pose, PointObservation, PoseEstimate, PoseRejection, PoseSolverParams};
+pub use saddle::{refine_saddle, SaddleWindow};

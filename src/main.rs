@@ -1,1 +1,47 @@
-fn main() {}
+//! `benchvision`: the command-line front of the pipeline. Every subcommand
+//! lives in its own module under `commands/`; this file only parses and
+//! reports errors.
+
+mod commands;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Headless vision and calibration for the bimanual manipulation benchmark.
+#[derive(Parser)]
+#[command(name = "benchvision", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Track every target of a rig in images or videos; writes JSON Lines.
+    Track(commands::track::TrackArgs),
+    /// Render a synthetic benchmark scene with ground truth.
+    Render(commands::render::RenderArgs),
+    /// Score tracked poses against ground truth.
+    Score(commands::score::ScoreArgs),
+    /// Render, track and score the embedded default scene (the demo).
+    Demo(commands::demo::DemoArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Track(args) => commands::track::run(&args).map(|_| ()),
+        Command::Render(args) => commands::render::run(&args),
+        Command::Score(args) => commands::score::run(&args).map(|_| ()),
+        Command::Demo(args) => commands::demo::run(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -87,8 +87,8 @@ impl CharucoSpec {
     /// True when square (column, row) is black in this layout.
     pub fn is_black(&self, column: u32, row: u32) -> bool {
         match self.layout {
-            CharucoLayout::OpenCv => (column + row) % 2 == 0,
-            CharucoLayout::Legacy => (column + row + self.squares_y - 1) % 2 == 0,
+            CharucoLayout::OpenCv => (column + row).is_multiple_of(2),
+            CharucoLayout::Legacy => (column + row + self.squares_y - 1).is_multiple_of(2),
         }
     }
 

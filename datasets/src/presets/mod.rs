@@ -1,0 +1,3 @@
+//! Ready-made benchmark scenes.
+
+pub mod sahr;

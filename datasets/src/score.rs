@@ -1,0 +1,323 @@
+//! Scoring tracked poses against ground truth: detection rate, false poses,
+//! translation and rotation errors, NEES and its χ² share, jitter on static
+//! scenes.
+
+use std::collections::BTreeMap;
+use std::io::BufRead;
+use std::path::Path;
+
+use geometry::{nees, Pose};
+use rig::FrameRecord;
+use serde::{Deserialize, Serialize};
+
+use crate::truth::TruthFrame;
+use crate::DatasetError;
+
+/// 95 % quantile of χ² with 6 degrees of freedom.
+pub const CHI2_6_95: f64 = 12.59;
+/// A target counts as detectable when this many of its markers are fully
+/// visible (three markers of a square are enough for a pose).
+pub const MIN_VISIBLE_MARKERS: u32 = 3;
+
+/// Order statistics of one error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct ErrorStats {
+    pub median: f64,
+    pub p95: f64,
+    pub max: f64,
+    pub rms: f64,
+}
+
+/// The score of one target (or camera) over a sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetScore {
+    /// Frames where the truth has the target with enough visible markers.
+    pub detectable_frames: u64,
+    /// Of those, frames where a pose was reported.
+    pub detected_frames: u64,
+    /// `detected / detectable`.
+    pub detection_rate: f64,
+    /// Poses reported while the target was absent from the scene.
+    pub false_poses: u64,
+    /// Poses reported while present but with fewer visible markers (not an
+    /// error; listed for completeness).
+    pub poses_while_partly_visible: u64,
+    pub trans_mm: ErrorStats,
+    pub rot_deg: ErrorStats,
+    pub nees_mean: f64,
+    /// Share of scored frames with NEES ≤ 12.59.
+    pub nees_under_chi2_95: f64,
+    /// On a static scene (the truth never moves): RMS deviation of the
+    /// estimates from their own mean, mm and degrees.
+    pub jitter_mm: Option<f64>,
+    pub jitter_deg: Option<f64>,
+}
+
+/// Scores of every target and camera, by name.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScoreReport {
+    pub frames: u64,
+    pub targets: BTreeMap<String, TargetScore>,
+}
+
+/// Reads a JSON Lines file of frame records (poses or truth).
+pub fn read_json_lines<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Vec<T>, DatasetError> {
+    let file = std::fs::File::open(path).map_err(|source| DatasetError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut records = Vec::new();
+    for (index, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|source| DatasetError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let record = serde_json::from_str(&line).map_err(|error| DatasetError::ParseLine {
+            line: index + 1,
+            message: error.to_string(),
+            path: path.to_path_buf(),
+        })?;
+        records.push(record);
+    }
+    Ok(records)
+}
+
+struct Sample {
+    estimate: geometry::PoseWithCovariance,
+    truth: Pose,
+}
+
+/// Scores `poses` against `truth`, frame by frame (matched by `frame`).
+pub fn score(truth: &[TruthFrame], poses: &[FrameRecord]) -> ScoreReport {
+    let poses_by_frame: BTreeMap<u64, &FrameRecord> =
+        poses.iter().map(|record| (record.frame, record)).collect();
+    let mut names: Vec<String> = Vec::new();
+    for frame in truth {
+        for pose in &frame.record.poses {
+            if pose.child != pose.parent && !names.contains(&pose.child) {
+                names.push(pose.child.clone());
+            }
+        }
+    }
+    let mut targets = BTreeMap::new();
+    for name in &names {
+        let mut detectable = 0;
+        let mut detected = 0;
+        let mut false_poses = 0;
+        let mut partly = 0;
+        let mut samples = Vec::new();
+        let mut truths = Vec::new();
+        for frame in truth {
+            let true_pose = frame.pose(name);
+            let visible = frame
+                .visibility
+                .get(name)
+                .copied()
+                // A camera's own pose has no markers: detectable when the
+                // reference board is.
+                .or_else(|| {
+                    let reference = frame.record.poses.first().map(|p| p.parent.clone())?;
+                    frame.visibility.get(&reference).copied()
+                })
+                .unwrap_or(0);
+            let estimate = poses_by_frame
+                .get(&frame.record.frame)
+                .and_then(|record| record.poses.iter().find(|pose| &pose.child == name))
+                .and_then(|pose| pose.estimate());
+            if let Some(pose) = true_pose {
+                truths.push(pose);
+            }
+            match (true_pose, estimate) {
+                (None, Some(_)) => false_poses += 1,
+                (Some(truth), Some(estimate)) => {
+                    if visible >= MIN_VISIBLE_MARKERS {
+                        detectable += 1;
+                        detected += 1;
+                    } else {
+                        partly += 1;
+                    }
+                    samples.push(Sample { estimate, truth });
+                }
+                (Some(_), None) if visible >= MIN_VISIBLE_MARKERS => detectable += 1,
+                _ => {}
+            }
+        }
+        targets.insert(
+            name.clone(),
+            target_score(detectable, detected, false_poses, partly, &samples, &truths),
+        );
+    }
+    ScoreReport {
+        frames: truth.len() as u64,
+        targets,
+    }
+}
+
+fn target_score(
+    detectable: u64,
+    detected: u64,
+    false_poses: u64,
+    partly: u64,
+    samples: &[Sample],
+    truths: &[Pose],
+) -> TargetScore {
+    let trans_mm: Vec<f64> = samples
+        .iter()
+        .map(|s| 1e3 * geometry::translation_error_m(&s.truth, &s.estimate.pose))
+        .collect();
+    let rot_deg: Vec<f64> = samples
+        .iter()
+        .map(|s| geometry::rotation_error_rad(&s.truth, &s.estimate.pose).to_degrees())
+        .collect();
+    let nees_values: Vec<f64> = samples
+        .iter()
+        .filter_map(|s| nees(&s.truth, &s.estimate).ok())
+        .collect();
+    let nees_mean = mean(&nees_values);
+    let under = nees_values.iter().filter(|v| **v <= CHI2_6_95).count();
+    let is_static = truths.len() > 1
+        && truths.iter().all(|pose| {
+            geometry::translation_error_m(pose, &truths[0]) < 1e-9
+                && geometry::rotation_error_rad(pose, &truths[0]) < 1e-9
+        });
+    let (jitter_mm, jitter_deg) = if is_static && samples.len() > 1 {
+        let (mm, deg) = jitter(samples);
+        (Some(mm), Some(deg))
+    } else {
+        (None, None)
+    };
+    TargetScore {
+        detectable_frames: detectable,
+        detected_frames: detected,
+        detection_rate: if detectable > 0 {
+            detected as f64 / detectable as f64
+        } else {
+            1.0
+        },
+        false_poses,
+        poses_while_partly_visible: partly,
+        trans_mm: stats(&trans_mm),
+        rot_deg: stats(&rot_deg),
+        nees_mean,
+        nees_under_chi2_95: if nees_values.is_empty() {
+            0.0
+        } else {
+            under as f64 / nees_values.len() as f64
+        },
+        jitter_mm,
+        jitter_deg,
+    }
+}
+
+/// RMS deviation of the estimates from their mean pose.
+fn jitter(samples: &[Sample]) -> (f64, f64) {
+    let reference = samples[0].estimate.pose;
+    let deviations: Vec<geometry::Tangent6> = samples
+        .iter()
+        .map(|s| geometry::pose_error(&s.estimate.pose, &reference))
+        .collect();
+    let mean_deviation = deviations.iter().sum::<geometry::Tangent6>() / deviations.len() as f64;
+    let mut translation = 0.0;
+    let mut rotation = 0.0;
+    for deviation in &deviations {
+        let d = deviation - mean_deviation;
+        translation += d.fixed_rows::<3>(0).norm_squared();
+        rotation += d.fixed_rows::<3>(3).norm_squared();
+    }
+    let count = deviations.len() as f64;
+    (
+        1e3 * (translation / count).sqrt(),
+        (rotation / count).sqrt().to_degrees(),
+    )
+}
+
+fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    values.iter().sum::<f64>() / values.len() as f64
+}
+
+/// Median, 95th percentile (nearest rank), max and RMS.
+pub fn stats(values: &[f64]) -> ErrorStats {
+    if values.is_empty() {
+        return ErrorStats {
+            median: f64::NAN,
+            p95: f64::NAN,
+            max: f64::NAN,
+            rms: f64::NAN,
+        };
+    }
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let rank =
+        |q: f64| sorted[((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1];
+    let middle = sorted.len() / 2;
+    let median = if sorted.len() % 2 == 0 {
+        0.5 * (sorted[middle - 1] + sorted[middle])
+    } else {
+        sorted[middle]
+    };
+    ErrorStats {
+        median,
+        p95: rank(0.95),
+        max: sorted[sorted.len() - 1],
+        rms: (sorted.iter().map(|v| v * v).sum::<f64>() / sorted.len() as f64).sqrt(),
+    }
+}
+
+impl ScoreReport {
+    /// The report as a fixed-width table for people.
+    pub fn table(&self) -> String {
+        let mut out = format!(
+            "{:<14} {:>7} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}\n",
+            "target",
+            "detect",
+            "false",
+            "t_med",
+            "t_p95",
+            "t_max",
+            "r_med",
+            "r_p95",
+            "NEES",
+            "<12.59",
+            "jitter"
+        );
+        out.push_str(&format!(
+            "{:<14} {:>7} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}\n",
+            "", "%", "", "mm", "mm", "mm", "deg", "deg", "mean", "%", "mm"
+        ));
+        for (name, score) in &self.targets {
+            out.push_str(&format!(
+                "{:<14} {:>7.1} {:>6} {:>8.3} {:>8.3} {:>8.3} {:>8.4} {:>8.4} {:>7.2} {:>7.1} {:>7}\n",
+                name,
+                100.0 * score.detection_rate,
+                score.false_poses,
+                score.trans_mm.median,
+                score.trans_mm.p95,
+                score.trans_mm.max,
+                score.rot_deg.median,
+                score.rot_deg.p95,
+                score.nees_mean,
+                100.0 * score.nees_under_chi2_95,
+                score.jitter_mm.map_or("-".to_string(), |j| format!("{j:.3}")),
+            ));
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn order_statistics_use_nearest_rank() {
+        let values: Vec<f64> = (1..=100).map(f64::from).collect();
+        let s = stats(&values);
+        assert_eq!((s.median, s.p95, s.max), (50.5, 95.0, 100.0));
+    }
+}

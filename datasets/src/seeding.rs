@@ -1,0 +1,26 @@
+//! Seeded random streams: every random choice of a scene comes from a
+//! ChaCha8 stream named by the user's seed, a purpose and an index, so equal
+//! seeds give equal scenes whatever the order frames are rendered in.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// What a random stream is used for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Purpose {
+    /// The camera intrinsics of a sequence.
+    Intrinsics = 1,
+    /// The table texture of a sequence.
+    Table = 2,
+    /// The targets, clutter, occluders, camera pose and lighting of a frame.
+    Scene = 3,
+    /// The sample jitter and sensor noise of a frame.
+    Sensor = 4,
+}
+
+/// The stream for `purpose` and `index` under `seed`.
+pub(crate) fn stream(seed: u64, purpose: Purpose, index: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(((purpose as u64) << 56) | (index & ((1 << 56) - 1)));
+    rng
+}

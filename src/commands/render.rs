@@ -1,0 +1,85 @@
+//! `benchvision render`: a synthetic benchmark scene with ground truth.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+use datasets::SahrOptions;
+use rig::CharucoLayout;
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Preset {
+    /// The benchmark's front-camera scene: legacy 9×6 table board, two robot
+    /// bases and the watch base.
+    Sahr,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Layout {
+    Legacy,
+    Opencv,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RenderArgs {
+    #[arg(long, value_enum, default_value = "sahr")]
+    pub preset: Preset,
+    /// Number of frames.
+    #[arg(long, default_value_t = 10)]
+    pub frames: u32,
+    /// Seed of everything random: the same seed renders the same scene.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder: frames/, rig.toml, front.yaml, truth.jsonl.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A random realistic lens distortion.
+    #[arg(long)]
+    pub distortion: bool,
+    /// ChArUco layout of the table board.
+    #[arg(long, value_enum, default_value = "legacy")]
+    pub layout: Layout,
+    /// The same view in every frame (for jitter).
+    #[arg(long = "static")]
+    pub static_camera: bool,
+    /// Probability per square and frame that one marker is covered.
+    #[arg(long, default_value_t = 0.0)]
+    pub occlude: f64,
+    /// Probability per frame that robot_left or the watch is absent.
+    #[arg(long, default_value_t = 0.0)]
+    pub absent: f64,
+}
+
+impl RenderArgs {
+    pub fn options(&self) -> Result<SahrOptions> {
+        if !(0.0..=1.0).contains(&self.occlude) || !(0.0..=1.0).contains(&self.absent) {
+            bail!("--occlude and --absent are probabilities in [0, 1]");
+        }
+        Ok(SahrOptions {
+            frames: self.frames,
+            seed: self.seed,
+            distortion: self.distortion,
+            layout: match self.layout {
+                Layout::Legacy => CharucoLayout::Legacy,
+                Layout::Opencv => CharucoLayout::OpenCv,
+            },
+            static_camera: self.static_camera,
+            occlude_one_marker: self.occlude,
+            absent_probability: self.absent,
+            ..SahrOptions::default()
+        })
+    }
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let Preset::Sahr = args.preset;
+    let summary = datasets::write_scene(&args.out, &args.options()?)?;
+    eprintln!(
+        "rendered {} frames: {} (rig {}, truth {})",
+        summary.frame_paths.len(),
+        args.out.join("frames").display(),
+        summary.rig_path.display(),
+        summary.truth_path.display()
+    );
+    Ok(())
+}

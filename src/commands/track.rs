@@ -1,0 +1,187 @@
+//! `benchvision track`: images or videos in, the contract's JSON Lines out.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use cameras::RigInputs;
+use charuco::DetectorParams;
+use clap::Args;
+use opencv::core::Mat;
+use opencv::prelude::*;
+use rig::Rig;
+use tracking::RigTracker;
+
+use crate::progress::frame_bar;
+
+#[derive(Args, Debug, Clone)]
+pub struct TrackArgs {
+    /// The rig file.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// `CAMERA=PATH`: a folder of PNG/JPEG images or a video file; repeat per camera.
+    #[arg(long = "input", value_parser = parse_input, required = true)]
+    pub inputs: Vec<(String, PathBuf)>,
+    /// Output JSON Lines file (default: standard output).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Write annotated frames to this folder (one subfolder per camera).
+    #[arg(long)]
+    pub annotate: Option<PathBuf>,
+    /// Frame rate of image folders, for stamps (default: stamp = frame index).
+    #[arg(long)]
+    pub fps: Option<f64>,
+}
+
+/// What a run did, for the caller's summary.
+#[derive(Debug, Default)]
+pub struct TrackSummary {
+    pub frames: u64,
+    pub skipped_images: u64,
+    pub poses_per_target: BTreeMap<String, u64>,
+}
+
+fn parse_input(text: &str) -> std::result::Result<(String, PathBuf), String> {
+    let Some((camera, path)) = text.split_once('=') else {
+        return Err(format!("expected CAMERA=PATH, got {text:?}"));
+    };
+    if camera.is_empty() || path.is_empty() {
+        return Err(format!("expected CAMERA=PATH, got {text:?}"));
+    }
+    Ok((camera.to_string(), PathBuf::from(path)))
+}
+
+pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
+    let rig = Rig::load(&args.rig)?;
+    for (camera, _) in &args.inputs {
+        if rig.camera(camera).is_none() {
+            let known: Vec<&str> = rig.cameras.iter().map(|c| c.name.as_str()).collect();
+            bail!(
+                "input camera {camera:?} is not in the rig (cameras: {}): {}",
+                known.join(", "),
+                args.rig.display()
+            );
+        }
+    }
+    let mut inputs = open_inputs(&args.inputs, args.fps)?;
+    let mut tracker = RigTracker::new(rig, DetectorParams::default())?;
+    let mut writer: Box<dyn Write> = match &args.out {
+        Some(path) => Box::new(BufWriter::new(
+            File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
+        )),
+        None => Box::new(BufWriter::new(std::io::stdout())),
+    };
+    if let Some(folder) = &args.annotate {
+        for (camera, _) in &args.inputs {
+            std::fs::create_dir_all(folder.join(camera))
+                .with_context(|| format!("cannot create {}", folder.join(camera).display()))?;
+        }
+    }
+    let bar = frame_bar(inputs.len_hint());
+    let mut summary = TrackSummary::default();
+    for set in inputs.by_ref() {
+        bar.inc(1);
+        let mut images: Vec<(String, Mat)> = Vec::new();
+        for (camera, frame) in set.frames {
+            match frame {
+                Ok(frame) => {
+                    tracker.check_image_size(
+                        &camera,
+                        frame.image.cols() as u32,
+                        frame.image.rows() as u32,
+                    )?;
+                    images.push((camera, frame.image));
+                }
+                Err(error) => {
+                    summary.skipped_images += 1;
+                    bar.suspend(|| {
+                        eprintln!(
+                            "warning: frame {} of camera {camera}: skipped: {error}",
+                            set.index
+                        )
+                    });
+                }
+            }
+        }
+        let borrowed: Vec<(String, &Mat)> = images
+            .iter()
+            .map(|(camera, image)| (camera.clone(), image))
+            .collect();
+        let tracked = tracker.track(set.index, set.stamp_secs, &borrowed);
+        for warning in &tracked.warnings {
+            bar.suspend(|| eprintln!("warning: frame {}: {warning}", set.index));
+        }
+        serde_json::to_writer(&mut writer, &tracked.record)?;
+        writeln!(writer)?;
+        for pose in &tracked.record.poses {
+            *summary
+                .poses_per_target
+                .entry(pose.child.clone())
+                .or_default() += 1;
+        }
+        if let Some(folder) = &args.annotate {
+            write_annotations(folder, &tracker, &images, &tracked, set.index)?;
+        }
+        summary.frames += 1;
+    }
+    bar.finish_and_clear();
+    writer.flush()?;
+    eprintln!(
+        "tracked {} frames ({} images skipped); poses per frame: {}",
+        summary.frames,
+        summary.skipped_images,
+        summary
+            .poses_per_target
+            .iter()
+            .map(|(target, count)| format!("{target} {count}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    Ok(summary)
+}
+
+fn open_inputs(inputs: &[(String, PathBuf)], fps: Option<f64>) -> Result<RigInputs> {
+    let mut sources = Vec::new();
+    for (camera, path) in inputs {
+        let source = match (cameras::Source::open(path), fps) {
+            (Ok(cameras::Source::ImageFolder(folder)), Some(fps)) => {
+                cameras::Source::ImageFolder(folder.with_fps(fps)?)
+            }
+            (Ok(source), _) => source,
+            (Err(error), _) => return Err(error).with_context(|| format!("camera {camera}")),
+        };
+        sources.push((camera.clone(), source));
+    }
+    Ok(RigInputs::from_sources(sources)?)
+}
+
+fn write_annotations(
+    folder: &Path,
+    tracker: &RigTracker,
+    images: &[(String, Mat)],
+    tracked: &tracking::TrackedFrame,
+    frame: u64,
+) -> Result<()> {
+    for view in &tracked.views {
+        let (Some((_, image)), Some(detector)) = (
+            images.iter().find(|(camera, _)| *camera == view.camera),
+            tracker.detector(&view.camera),
+        ) else {
+            continue;
+        };
+        let canvas =
+            tracking::annotate_image(image, tracker.rig(), detector.camera(), &view.detections)?;
+        let path = folder.join(&view.camera).join(format!("{frame:06}.jpg"));
+        let written = opencv::imgcodecs::imwrite(
+            &path.to_string_lossy(),
+            &canvas,
+            &opencv::core::Vector::new(),
+        )?;
+        if !written {
+            bail!("cannot write {}", path.display());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,44 @@
+//! A tiny harness for end-to-end tests of the `benchvision` binary.
+#![allow(dead_code, clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the binary with `args`; returns its output.
+pub fn benchvision(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_benchvision"))
+        .args(args)
+        .output()
+        .expect("benchvision runs")
+}
+
+pub fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+pub fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// Renders a small sahr scene with the CLI into `dir`.
+pub fn render(dir: &Path, frames: u32, seed: u64, extra: &[&str]) -> PathBuf {
+    let frames = frames.to_string();
+    let seed = seed.to_string();
+    let out = dir.to_string_lossy().into_owned();
+    let mut args = vec![
+        "render", "--preset", "sahr", "--frames", &frames, "--seed", &seed, "--out", &out,
+    ];
+    args.extend_from_slice(extra);
+    let output = benchvision(&args);
+    assert!(
+        output.status.success(),
+        "render failed: {}",
+        stderr(&output)
+    );
+    dir.to_path_buf()
+}
+
+/// The path as a `&str` for argument lists.
+pub fn text(path: &Path) -> String {
+    path.to_string_lossy().into_owned()
+}

@@ -1,0 +1,17 @@
+//! The rig tracker: from the images of one instant to every pose in the
+//! reference (table) frame.
+//!
+//! # Conventions
+//! - Poses are `parent_from_child`; the parent of every published pose is the
+//!   rig's `reference` target.
+//! - Covariances follow the `geometry` crate (errors about the parent's axes).
+//! - A target appears in a frame's record only when it was measured in that
+//!   frame: nothing is carried over from earlier frames.
+
+mod annotate;
+mod camera_relations;
+mod tracker;
+
+pub use annotate::annotate_image;
+pub use camera_relations::CameraRelations;
+pub use tracker::{CameraView, FrameWarning, RigTracker, TrackedFrame, TrackerError};

@@ -23,16 +23,24 @@ pub struct CandidateParams {
     pub polygon_accuracy: f64,
     /// Candidates closer than this to the image border are dropped, px.
     pub min_border_distance_px: f64,
+    /// Gaussian kernel (odd, px) applied before thresholding; 0 for none.
+    /// It removes noise specks (cheaper contours) but also closes the
+    /// thin white gaps of small ChArUco markers, so it is off by default.
+    pub presmooth_kernel_px: i32,
 }
 
 impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
-            threshold_windows_px: vec![11, 31],
-            threshold_offset: 7.0,
+            // One small window: it keeps the thin white gap around ChArUco
+            // markers, and the outline of a large marker survives as a
+            // ring along its edge, whose outer contour is the outline.
+            threshold_windows_px: vec![5],
+            threshold_offset: 10.0,
             min_perimeter_px: 36.0,
             polygon_accuracy: 0.04,
             min_border_distance_px: 3.0,
+            presmooth_kernel_px: 0,
         }
     }
 }
@@ -70,10 +78,27 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
     let height = f64::from(gray.rows());
     let max_perimeter_px = 4.0 * width.max(height);
     let mut quads: Vec<Quad> = Vec::new();
+    let mut smoothed = Mat::default();
+    let source = if params.presmooth_kernel_px > 1 {
+        let kernel =
+            opencv::core::Size::new(params.presmooth_kernel_px, params.presmooth_kernel_px);
+        imgproc::gaussian_blur(
+            gray,
+            &mut smoothed,
+            kernel,
+            0.0,
+            0.0,
+            opencv::core::BORDER_DEFAULT,
+        )
+        .map_err(CharucoError::opencv("GaussianBlur"))?;
+        &smoothed
+    } else {
+        gray
+    };
     let mut thresholded = Mat::default();
     for &window in &params.threshold_windows_px {
         imgproc::adaptive_threshold(
-            gray,
+            source,
             &mut thresholded,
             255.0,
             imgproc::ADAPTIVE_THRESH_MEAN_C,
@@ -87,13 +112,19 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
             &thresholded,
             &mut contours,
             imgproc::RETR_LIST,
-            imgproc::CHAIN_APPROX_NONE,
+            imgproc::CHAIN_APPROX_SIMPLE,
             Point::new(0, 0),
         )
         .map_err(CharucoError::opencv("findContours"))?;
         let mut polygon: Vector<Point> = Vector::new();
         for contour in contours.iter() {
-            let length = contour.len() as f64;
+            // With CHAIN_APPROX_SIMPLE a contour of n points spans at least n
+            // pixels; a cheap pre-filter before measuring its length.
+            if contour.len() < 4 {
+                continue;
+            }
+            let length =
+                imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
             if length < params.min_perimeter_px || length > max_perimeter_px {
                 continue;
             }
@@ -115,8 +146,14 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
                 *slot = Point2::new(f64::from(point.x), f64::from(point.y));
             }
             if let Some(quad) = accept_quad(corners, width, height, params) {
-                if !is_duplicate(&quads, &quad) {
-                    quads.push(quad);
+                match duplicate_of(&quads, &quad) {
+                    // The outer outline of a dark ring is the marker's edge;
+                    // the inner one (the hole) lies a threshold window inside.
+                    Some(index) if quads[index].perimeter() < quad.perimeter() => {
+                        quads[index] = quad
+                    }
+                    Some(_) => {}
+                    None => quads.push(quad),
                 }
             }
         }
@@ -157,10 +194,10 @@ fn accept_quad(
 }
 
 /// The same outline found again (by the other threshold window, or as the
-/// hole inside a dark ring) is kept once.
-fn is_duplicate(quads: &[Quad], quad: &Quad) -> bool {
+/// hole inside a dark ring) is kept once: the index of its twin.
+fn duplicate_of(quads: &[Quad], quad: &Quad) -> Option<usize> {
     let tolerance = 0.04 * quad.perimeter();
-    quads.iter().any(|other| {
+    quads.iter().position(|other| {
         quad.corners.iter().all(|corner| {
             other
                 .corners

@@ -16,7 +16,10 @@ use crate::decode::{decode_quad, DecodedMarker, MarkerPolarity};
 use crate::dictionary::CodeBook;
 use crate::edge_lines::{refine_corners, EdgeGeometry};
 use crate::gray_image::GrayImage;
-use crate::pnp::{solve_pose, PointObservation, PoseEstimate, PoseRejection, PoseSolverParams};
+use crate::pnp::{
+    solve_pose, solve_pose_candidates, PointObservation, PoseEstimate, PoseRejection,
+    PoseSolverParams,
+};
 use crate::saddle::{refine_saddle, SaddleWindow};
 use crate::CharucoError;
 
@@ -29,6 +32,8 @@ const MIN_MARKERS_PER_TARGET: usize = 2;
 const MIN_BOARD_MARKERS: usize = 2;
 /// Fewest ChArUco corners for a board pose.
 const MIN_CHARUCO_CORNERS: usize = 6;
+/// Re-predictions of the chessboard corners from those already found.
+const GROWTH_ROUNDS: usize = 3;
 /// A saddle that lands farther than this share of a square from its
 /// prediction belongs to something else.
 const MAX_SADDLE_SHIFT_SQUARES: f64 = 0.2;
@@ -47,8 +52,10 @@ pub struct MarkerDetection {
     /// Index of the target in the rig.
     pub target: usize,
     pub id: u32,
-    /// Sub-pixel corners TL, TR, BR, BL.
+    /// Corners TL, TR, BR, BL: sub-pixel when `refined`, else whole-pixel
+    /// (kept only for ChArUco boards, to predict the chessboard corners).
     pub corners_px: [Point2<f64>; 4],
+    pub refined: bool,
 }
 
 /// A ChArUco corner found in the image.
@@ -85,7 +92,8 @@ pub struct ImageDetections {
     pub markers: Vec<MarkerDetection>,
     /// Candidates read as a code of a rig dictionary that no target uses.
     pub foreign_markers: usize,
-    /// Markers whose corners could not be refined (dropped).
+    /// Markers whose corners could not be refined (dropped, except board
+    /// markers, which only predict chessboard corners).
     pub unrefined_markers: usize,
     pub targets: Vec<TargetResult>,
 }
@@ -231,8 +239,22 @@ impl RigDetector {
                     target,
                     id: marker.id,
                     corners_px,
+                    refined: true,
                 }),
-                None => unrefined += 1,
+                None => {
+                    unrefined += 1;
+                    // A board marker's corners only predict where the
+                    // chessboard corners are, which the saddle refinement
+                    // then measures: whole pixels are good enough for that.
+                    if self.targets[target].spec.charuco().is_some() {
+                        markers.push(MarkerDetection {
+                            target,
+                            id: marker.id,
+                            corners_px: marker.corners,
+                            refined: false,
+                        });
+                    }
+                }
             }
         }
         (markers, foreign, unrefined)
@@ -313,22 +335,45 @@ impl RigDetector {
             });
             return result;
         }
-        let predictor = match solve_pose(&marker_points, &self.camera, &self.params.solver) {
-            Ok(estimate) => estimate,
-            Err(rejection) => {
-                result.outcome = TargetOutcome::Rejected(rejection);
-                return result;
-            }
-        };
-        let seen_ids: Vec<u32> = seen.iter().map(|m| m.id).collect();
-        let corners = self.charuco_corners(gray, board, &predictor, &seen_ids);
-        let observations: Vec<PointObservation> = corners
+        // Few, small markers often leave their pose ambiguous; each candidate
+        // predicts the chessboard corners, and the one whose predictions land
+        // on saddles wins (the 40-corner pose that follows is unambiguous).
+        let predictors =
+            match solve_pose_candidates(&marker_points, &self.camera, &self.params.solver) {
+                Ok(predictors) => predictors,
+                Err(rejection) => {
+                    result.outcome = TargetOutcome::Rejected(rejection);
+                    return result;
+                }
+            };
+        let mut corners = predictors
             .iter()
-            .map(|corner| PointObservation {
-                point_in_target: board.corner_in_board(corner.id),
-                pixel: corner.pixel,
-            })
-            .collect();
+            .map(|camera_from_board| self.charuco_corners(gray, board, camera_from_board))
+            .max_by_key(|corners| corners.len())
+            .unwrap_or_default();
+        // Corners far from the decoded markers may lie beyond the saddle
+        // window of the first prediction: re-predict from the corners found
+        // so far until no more are found.
+        for _ in 0..GROWTH_ROUNDS {
+            let observations = corner_observations(board, &corners);
+            let growth_solver = PoseSolverParams {
+                min_points: 4,
+                ..self.params.solver
+            };
+            let Some(camera_from_board) =
+                solve_pose_candidates(&observations, &self.camera, &growth_solver)
+                    .ok()
+                    .and_then(|poses| poses.first().copied())
+            else {
+                break;
+            };
+            let grown = self.charuco_corners(gray, board, &camera_from_board);
+            if grown.len() <= corners.len() {
+                break;
+            }
+            corners = grown;
+        }
+        let observations = corner_observations(board, &corners);
         let solver = PoseSolverParams {
             min_points: MIN_CHARUCO_CORNERS,
             ..self.params.solver
@@ -338,24 +383,22 @@ impl RigDetector {
         result
     }
 
-    /// ChArUco corners next to a seen marker, predicted from the markers'
-    /// pose with the full camera model (never by local homographies) and
-    /// refined as saddle points.
+    /// ChArUco corners predicted from the board markers' pose with the full
+    /// camera model (never by local homographies) and refined as saddle
+    /// points. Every corner in view is tried, not only those next to a
+    /// decoded marker: small markers are often unreadable while their
+    /// chessboard corners are sharp. A corner that is occluded fails the
+    /// saddle test or the shift limit; the pose's outlier test catches the
+    /// rest.
     fn charuco_corners(
         &self,
         gray: &GrayImage,
         board: &CharucoSpec,
-        predictor: &PoseEstimate,
-        seen_ids: &[u32],
+        camera_from_board: &geometry::Pose,
     ) -> Vec<CharucoCorner> {
-        let camera_from_board = predictor.camera_from_target.pose;
         let gap_m = 0.5 * (board.square_length_m - board.marker_length_m);
         let mut corners = Vec::new();
         for id in 0..board.corner_count() {
-            let around = board.markers_around_corner(id);
-            if !around.iter().any(|marker| seen_ids.contains(marker)) {
-                continue;
-            }
             let corner_in_board = board.corner_in_board(id);
             let project = |offset_x: f64, offset_y: f64| {
                 self.camera.project(
@@ -390,6 +433,16 @@ impl RigDetector {
         }
         corners
     }
+}
+
+fn corner_observations(board: &CharucoSpec, corners: &[CharucoCorner]) -> Vec<PointObservation> {
+    corners
+        .iter()
+        .map(|corner| PointObservation {
+            point_in_target: board.corner_in_board(corner.id),
+            pixel: corner.pixel,
+        })
+        .collect()
 }
 
 fn outcome(result: Result<PoseEstimate, PoseRejection>) -> TargetOutcome {

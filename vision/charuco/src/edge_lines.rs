@@ -33,6 +33,9 @@ pub struct EdgeGeometry {
     /// Gray level of the border (inside) and of the surround (outside).
     pub inside_level: f64,
     pub outside_level: f64,
+    /// How far a corner may move from its whole-pixel start, px: the
+    /// contour polygon of a large marker can be several pixels off.
+    pub max_shift_px: f64,
 }
 
 impl EdgeGeometry {
@@ -50,6 +53,7 @@ impl EdgeGeometry {
             outward_px: (0.9 * quiet_zone_cells * cell_px).clamp(1.5, 8.0),
             inside_level,
             outside_level,
+            max_shift_px: 2.0 + 0.3 * cell_px,
         }
     }
 
@@ -100,7 +104,7 @@ pub fn refine_corners(
     }
     let refined = corners_normalised.map(|corner| camera.pixel_from_normalised(corner));
     // A refinement that moved a corner far is following some other edge.
-    let limit = 2.0 + 0.5 * geometry.inward_px.max(geometry.outward_px);
+    let limit = geometry.max_shift_px;
     let plausible = refined
         .iter()
         .zip(corners_px)

@@ -116,6 +116,48 @@ pub fn solve_pose(
     finish(observations, camera, params, best_pose)
 }
 
+/// Every distinct refined solution from the robust initialisation, best
+/// first, without the ambiguity test: for a predictor that a later, denser
+/// measurement will arbitrate (the ChArUco corners of a board).
+pub fn solve_pose_candidates(
+    observations: &[PointObservation],
+    camera: &CameraModel,
+    params: &PoseSolverParams,
+) -> Result<Vec<Pose>, PoseRejection> {
+    if observations.len() < params.min_points {
+        return Err(PoseRejection::TooFewPoints {
+            found: observations.len(),
+            needed: params.min_points,
+        });
+    }
+    let points: Vec<Point3<f64>> = observations.iter().map(|o| o.point_in_target).collect();
+    let pixels: Vec<Point2<f64>> = observations.iter().map(|o| o.pixel).collect();
+    let planar = check_spread(&points)?;
+    let candidates = solve_pnp_candidates(&points, &pixels, camera, planar).map_err(|error| {
+        PoseRejection::Initialisation {
+            message: error.to_string(),
+        }
+    })?;
+    let mut solutions: Vec<(Pose, f64)> = candidates
+        .iter()
+        .filter_map(|start| refine(observations, camera, start))
+        .collect();
+    solutions.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut distinct: Vec<Pose> = Vec::new();
+    for (pose, _) in solutions {
+        if distinct
+            .iter()
+            .all(|kept| kept.rotation.angle_to(&pose.rotation) > SAME_SOLUTION_RAD)
+        {
+            distinct.push(pose);
+        }
+    }
+    if distinct.is_empty() {
+        return Err(PoseRejection::NotConverged);
+    }
+    Ok(distinct)
+}
+
 /// Removes outliers, re-refines, and computes the covariance.
 fn finish(
     observations: &[PointObservation],

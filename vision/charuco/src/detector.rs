@@ -28,8 +28,10 @@ use crate::CharucoError;
 const ASSUMED_QUIET_ZONE_CELLS: f64 = 0.4;
 /// Fewest markers for a marker square or set: one alone flips (pitfall 6).
 const MIN_MARKERS_PER_TARGET: usize = 2;
-/// Fewest board markers to predict ChArUco corners from.
-const MIN_BOARD_MARKERS: usize = 2;
+/// Fewest board markers to predict ChArUco corners from: one is enough,
+/// because both of its pose candidates are tried and the chessboard corners
+/// decide between them.
+const MIN_BOARD_MARKERS: usize = 1;
 /// Fewest ChArUco corners for a board pose.
 const MIN_CHARUCO_CORNERS: usize = 6;
 /// Re-predictions of the chessboard corners from those already found.

@@ -43,7 +43,7 @@ impl Default for PoseSolverParams {
     fn default() -> Self {
         PoseSolverParams {
             min_points: 6,
-            sigma_floor_px: 0.05,
+            sigma_floor_px: 0.02,
         }
     }
 }

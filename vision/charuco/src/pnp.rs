@@ -379,7 +379,8 @@ mod tests {
         assert!(geometry::translation_error_m(&truth, &pose) < 1e-9);
         assert!(geometry::rotation_error_rad(&truth, &pose) < 1e-9);
         assert_eq!(
-            estimate.sigma_px, 0.05,
+            estimate.sigma_px,
+            PoseSolverParams::default().sigma_floor_px,
             "noise-free residuals hit the floor"
         );
     }

@@ -25,6 +25,8 @@ enum Command {
     Render(commands::render::RenderArgs),
     /// Score tracked poses against ground truth.
     Score(commands::score::ScoreArgs),
+    /// Survey the hand-stuck markers of a square; writes the rig back.
+    Survey(commands::survey::SurveyArgs),
     /// Render, track and score the embedded default scene (the demo).
     Demo(commands::demo::DemoArgs),
 }
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
         Command::Track(args) => commands::track::run(&args).map(|_| ()),
         Command::Render(args) => commands::render::run(&args),
         Command::Score(args) => commands::score::run(&args).map(|_| ()),
+        Command::Survey(args) => commands::survey::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
     };
     match result {

@@ -67,8 +67,8 @@ pub use error::DatasetError;
 pub use markers::{MarkerBits, MarkerPrint};
 pub use material::{CharucoPrint, MarkerCard, Material, Shade, SmoothNoise};
 pub use presets::sahr::{
-    render_sahr_frame, write_scene, SahrFrame, SahrFrameSetup, SahrOptions, SahrRenderer,
-    SceneSummary, ViewRanges,
+    render_sahr_frame, write_scene, MarkerMisplacement, SahrFrame, SahrFrameSetup, SahrOptions,
+    SahrRenderer, SceneSummary, ViewRanges,
 };
 pub use ray_map::RayMap;
 pub use render::{

@@ -16,6 +16,8 @@ pub(crate) enum Purpose {
     Scene = 3,
     /// The sample jitter and sensor noise of a frame.
     Sensor = 4,
+    /// Where hand-stuck markers really sit on their squares.
+    Placement = 5,
 }
 
 /// The stream for `purpose` and `index` under `seed`.

@@ -16,6 +16,7 @@ mod camera;
 mod covariance;
 mod fusion;
 mod pose;
+mod rigid_fit;
 
 pub use camera::CameraModel;
 pub use covariance::{nees, PoseWithCovariance};
@@ -24,6 +25,7 @@ pub use pose::{
     perturb, pose_error, pose_from_rotation_translation, quaternion_xyzw, rotation_error_rad, skew,
     translation_error_m, unit_quaternion_from_xyzw,
 };
+pub use rigid_fit::rigid_fit;
 
 /// A rigid transform `parent_from_child`.
 pub type Pose = nalgebra::Isometry3<f64>;

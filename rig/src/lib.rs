@@ -22,7 +22,7 @@ pub use dictionary::Dictionary;
 pub use error::RigError;
 pub use intrinsics::{DistortionModel, Intrinsics};
 pub use records::{FrameRecord, PoseRecord};
-pub use rig_file::{CameraSpec, Rig, RigFile};
+pub use rig_file::{CameraEntry, CameraSpec, MarkerEntry, Rig, RigFile, TargetEntry};
 pub use target::{
     square_placements, CharucoLayout, CharucoSpec, MarkerModel, MarkerPlacement, TargetGeometry,
     TargetSpec,

@@ -34,6 +34,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         static_camera: false,
         occlude: 0.3,
         absent: 0.1,
+        misplace_mm: None,
+        misplace_deg: 0.0,
     };
     super::render::run(&render)?;
     let poses = args.dir.join("poses.jsonl");

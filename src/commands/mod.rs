@@ -3,4 +3,5 @@
 pub mod demo;
 pub mod render;
 pub mod score;
+pub mod survey;
 pub mod track;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use datasets::SahrOptions;
+use datasets::{MarkerMisplacement, SahrOptions};
 use rig::CharucoLayout;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -48,6 +48,13 @@ pub struct RenderArgs {
     /// Probability per frame that robot_left or the watch is absent.
     #[arg(long, default_value_t = 0.0)]
     pub absent: f64,
+    /// Stick the squares' markers down by hand: up to this far from their
+    /// nominal place, mm (rig.toml still describes the nominal squares).
+    #[arg(long)]
+    pub misplace_mm: Option<f64>,
+    /// With --misplace-mm: largest in-plane turn, degrees.
+    #[arg(long, default_value_t = 3.0)]
+    pub misplace_deg: f64,
 }
 
 impl RenderArgs {
@@ -66,6 +73,11 @@ impl RenderArgs {
             static_camera: self.static_camera,
             occlude_one_marker: self.occlude,
             absent_probability: self.absent,
+            misplaced_markers: self.misplace_mm.map(|mm| MarkerMisplacement {
+                max_shift_m: mm / 1e3,
+                max_yaw_deg: self.misplace_deg,
+                max_tilt_deg: 0.5,
+            }),
             ..SahrOptions::default()
         })
     }

@@ -137,6 +137,23 @@ pub struct SahrOptions {
     pub psf_sigma_px: Option<f64>,
     /// Read and shot noise; without it the image is the rounded radiance.
     pub sensor_noise: bool,
+    /// Markers of the three squares stuck down by hand: each displaced and
+    /// turned at random (fixed for the sequence), while `rig.toml` still
+    /// describes the nominal squares. The truth then follows the contract's
+    /// surveyed-square frame: the nominal square fitted to the real marker
+    /// centres (Kabsch).
+    pub misplaced_markers: Option<MarkerMisplacement>,
+}
+
+/// How far hand-stuck markers stray from the nominal square.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MarkerMisplacement {
+    /// Largest displacement of a marker centre in the square's plane, metres.
+    pub max_shift_m: f64,
+    /// Largest in-plane turn of a marker, degrees.
+    pub max_yaw_deg: f64,
+    /// Largest tilt out of the plane, degrees (a marker stuck on a bump).
+    pub max_tilt_deg: f64,
 }
 
 impl Default for SahrOptions {
@@ -158,6 +175,7 @@ impl Default for SahrOptions {
             edge_samples_per_axis: 8,
             psf_sigma_px: None,
             sensor_noise: true,
+            misplaced_markers: None,
         }
     }
 }
@@ -310,6 +328,58 @@ pub fn sahr_rig_file(layout: CharucoLayout) -> Result<RigFile, DatasetError> {
         .map_err(|error| DatasetError::invalid("rig file", error.to_string()))
 }
 
+/// The square `target` with its markers really placed: each moved and turned
+/// at random, then the whole set moved rigidly so that the nominal square
+/// fits the real centres best — the frame a survey recovers.
+fn misplaced(
+    target: &TargetSpec,
+    misplacement: &MarkerMisplacement,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Result<TargetSpec, DatasetError> {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    let nominal = target.placements();
+    let mut moved = Vec::new();
+    for placement in &nominal {
+        let angle = rng.gen_range(0.0..std::f64::consts::TAU);
+        let distance = misplacement.max_shift_m * rng.gen_range(0.0f64..1.0).sqrt();
+        let yaw = rng
+            .gen_range(-misplacement.max_yaw_deg..=misplacement.max_yaw_deg)
+            .to_radians();
+        let tilt_axis = rng.gen_range(0.0..std::f64::consts::TAU);
+        let tilt = rng.gen_range(0.0..=misplacement.max_tilt_deg).to_radians();
+        let offset = Pose::from_parts(
+            Translation3::new(distance * angle.cos(), distance * angle.sin(), 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+                * UnitQuaternion::from_scaled_axis(
+                    Vector3::new(tilt_axis.cos(), tilt_axis.sin(), 0.0) * tilt,
+                ),
+        );
+        moved.push(rig::MarkerPlacement {
+            target_from_marker: offset * placement.target_from_marker,
+            ..placement.clone()
+        });
+    }
+    let centres = |placements: &[rig::MarkerPlacement]| -> Vec<nalgebra::Point3<f64>> {
+        placements
+            .iter()
+            .map(|p| p.target_from_marker * nalgebra::Point3::origin())
+            .collect()
+    };
+    let Some(nominal_from_moved) = geometry::rigid_fit(&centres(&moved), &centres(&nominal)) else {
+        return Err(DatasetError::invalid(
+            "misplaced markers",
+            "degenerate square",
+        ));
+    };
+    for placement in &mut moved {
+        placement.target_from_marker = nominal_from_moved * placement.target_from_marker;
+    }
+    Ok(TargetSpec {
+        geometry: TargetGeometry::MarkerSet(moved),
+        ..target.clone()
+    })
+}
+
 /// A sequence of the SAHR scene: its camera (with the ray map computed once)
 /// and the marker patterns, ready to render any frame.
 #[derive(Debug, Clone)]
@@ -331,7 +401,13 @@ impl SahrRenderer {
         let intrinsics = draw_intrinsics(options)?;
         let camera = CameraModel::from_intrinsics(&intrinsics)?;
         let rays = RayMap::new(&camera)?;
-        let targets = sahr_targets(options.layout)?;
+        let mut targets = sahr_targets(options.layout)?;
+        if let Some(misplacement) = options.misplaced_markers {
+            let mut rng = stream(options.seed, Purpose::Placement, 0);
+            for target in targets.iter_mut().skip(1) {
+                *target = misplaced(target, &misplacement, &mut rng)?;
+            }
+        }
         let mut bits = Vec::new();
         for target in &targets {
             let mut of_target = BTreeMap::new();
@@ -373,7 +449,8 @@ impl SahrRenderer {
         &self.camera
     }
 
-    /// The rig's targets (as in `rig.toml`).
+    /// The physical targets: those of `rig.toml`, except that misplaced
+    /// markers ([`SahrOptions::misplaced_markers`]) sit where they really are.
     pub fn targets(&self) -> &[TargetSpec] {
         &self.targets
     }
@@ -484,31 +561,30 @@ impl SahrRenderer {
                     * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), PI)
                     * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
             );
-            for marker in target.markers() {
+            // Each card lies in its own marker's plane: a hand-stuck marker
+            // may be turned or tilted within its square.
+            for (marker, placement) in target.markers().iter().zip(target.placements()) {
                 let bits = self.bits[k + 1].get(&marker.id).cloned().ok_or_else(|| {
                     DatasetError::invalid(square.name, format!("no cells for marker {}", marker.id))
                 })?;
-                let centre = marker
+                let marker_from_target = placement.target_from_marker.inverse();
+                let corners_in_card = marker
                     .corners_in_target
-                    .iter()
-                    .fold(Vector3::zeros(), |sum, corner| sum + corner.coords)
-                    / 4.0;
+                    .map(|corner| marker_from_target * corner);
                 let half = square.card_m / 2.0;
+                let table_from_card = table_from_square * placement.target_from_marker;
                 let mut card = PlanarObject::new(
                     format!("{}/marker {}", square.name, marker.id),
-                    table_from_square,
-                    Extent::rectangle(
-                        [centre.x - half, centre.y - half],
-                        [centre.x + half, centre.y + half],
-                    ),
+                    table_from_card,
+                    Extent::rectangle([-half, -half], [half, half]),
                     Material::MarkerCard(Box::new(MarkerCard {
-                        marker: MarkerPrint::new(marker.id, &marker.corners_in_target, bits)?,
+                        marker: MarkerPrint::new(marker.id, &corners_in_card, bits)?,
                         black,
                         white,
                     })),
                 );
                 card.carries = Some(square.name.to_string());
-                let card_centre = table_from_square * Point3::from(centre);
+                let card_centre = table_from_card * Point3::origin();
                 keep_out.push(([card_centre.x, card_centre.y], half * 2f64.sqrt()));
                 objects.push(card);
             }

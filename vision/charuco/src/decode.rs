@@ -101,6 +101,34 @@ pub fn decode_quad(
     best
 }
 
+/// How many cells of the marker at `corners` (TL, TR, BR, BL) read as the
+/// `expected` upright code says (`true` = white, inner bits row-major; the
+/// border must read dark): `(agreeing, read)`, or `None` outside the image.
+/// This checks a pose against the image content without decoding.
+pub fn code_agreement(
+    image: &GrayImage,
+    corners: &[Point2<f64>; 4],
+    expected: &[bool],
+    bits: usize,
+    inverted: bool,
+) -> Option<(usize, usize)> {
+    let side = bits + 2;
+    let cells = read_cells(image, &Quad { corners: *corners }, side)?;
+    let threshold = otsu_threshold(&cells)?;
+    let mut agreeing = 0;
+    for row in 0..side {
+        for column in 0..side {
+            let white = (cells[row * side + column] >= threshold) != inverted;
+            let on_border = row == 0 || column == 0 || row == side - 1 || column == side - 1;
+            let expected_white = !on_border && expected[(row - 1) * bits + (column - 1)];
+            if white == expected_white {
+                agreeing += 1;
+            }
+        }
+    }
+    Some((agreeing, side * side))
+}
+
 fn inversions(polarity: MarkerPolarity) -> &'static [bool] {
     match polarity {
         MarkerPolarity::BlackOnWhite => &[false],

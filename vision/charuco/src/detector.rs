@@ -12,7 +12,7 @@ use opencv::prelude::*;
 use rig::{CharucoSpec, Rig, TargetSpec};
 
 use crate::candidates::{find_quads, CandidateParams};
-use crate::decode::{decode_quad, DecodedMarker, MarkerPolarity};
+use crate::decode::{code_agreement, decode_quad, DecodedMarker, MarkerPolarity};
 use crate::dictionary::CodeBook;
 use crate::edge_lines::{refine_corners, EdgeGeometry};
 use crate::gray_image::GrayImage;
@@ -34,6 +34,20 @@ const MIN_MARKERS_PER_TARGET: usize = 2;
 const MIN_BOARD_MARKERS: usize = 1;
 /// Fewest ChArUco corners for a board pose.
 const MIN_CHARUCO_CORNERS: usize = 6;
+/// A board pose must reproject its refined markers' corners this close, px
+/// (a square off is tens of pixels; marker corners are good to a few tenths).
+const MAX_MARKER_DISAGREEMENT_PX: f64 = 3.0;
+/// Board-marker predictors reprojecting worse than this (RMS, px) mix a
+/// misread marker with good ones.
+const MAX_PREDICTOR_RMS_PX: f64 = 2.0;
+/// Board-level check of a ChArUco pose: the cells of the board's markers,
+/// read where the pose puts them, must mostly match the codes the board
+/// model expects (a pose one square off or flipped reads ~50 %).
+const MIN_CODE_AGREEMENT: f64 = 0.75;
+/// Cells read before the check means anything.
+const MIN_VERIFIED_CELLS: usize = 100;
+/// Markers with smaller cells are too blurred to read reliably, px.
+const MIN_VERIFIED_CELL_PX: f64 = 2.0;
 /// Re-predictions of the chessboard corners from those already found.
 const GROWTH_ROUNDS: usize = 3;
 /// A saddle that lands farther than this share of a square from its
@@ -350,7 +364,8 @@ impl RigDetector {
             };
         let mut corners = predictors
             .iter()
-            .map(|camera_from_board| self.charuco_corners(gray, board, camera_from_board))
+            .filter(|(_, rms_px)| *rms_px <= MAX_PREDICTOR_RMS_PX)
+            .map(|(camera_from_board, _)| self.charuco_corners(gray, board, camera_from_board))
             .max_by_key(|corners| corners.len())
             .unwrap_or_default();
         // Corners far from the decoded markers may lie beyond the saddle
@@ -365,7 +380,7 @@ impl RigDetector {
             let Some(camera_from_board) =
                 solve_pose_candidates(&observations, &self.camera, &growth_solver)
                     .ok()
-                    .and_then(|poses| poses.first().copied())
+                    .and_then(|poses| poses.first().map(|(pose, _)| *pose))
             else {
                 break;
             };
@@ -380,9 +395,82 @@ impl RigDetector {
             min_points: MIN_CHARUCO_CORNERS,
             ..self.params.solver
         };
-        result.outcome = outcome(solve_pose(&observations, &self.camera, &solver));
+        result.outcome = match solve_pose(&observations, &self.camera, &solver) {
+            Ok(estimate) => match marker_disagreement(
+                &self.camera,
+                &estimate,
+                &seen,
+                &model.corners_by_id,
+            ) {
+                // The chessboard is periodic: a pose grown from a misread
+                // marker can sit on saddles one square off. The markers the
+                // board pose came from must agree with it.
+                Some(worst_px) if worst_px > MAX_MARKER_DISAGREEMENT_PX => {
+                    TargetOutcome::Rejected(PoseRejection::Degenerate {
+                        reason: format!(
+                            "ChArUco corners disagree with the board's markers by {worst_px:.1} px"
+                        ),
+                    })
+                }
+                _ => match self.board_code_agreement(gray, index, &estimate) {
+                    Some((agreeing, read))
+                        if read >= MIN_VERIFIED_CELLS
+                            && (agreeing as f64) < MIN_CODE_AGREEMENT * read as f64 =>
+                    {
+                        TargetOutcome::Rejected(PoseRejection::Degenerate {
+                            reason: format!(
+                                "the board's marker codes do not match its pose ({agreeing} of {read} cells)"
+                            ),
+                        })
+                    }
+                    _ => TargetOutcome::Pose(estimate),
+                },
+            },
+            Err(rejection) => TargetOutcome::Rejected(rejection),
+        };
         result.charuco_corners = corners;
         result
+    }
+
+    /// Reads every board marker where the pose puts it (those large enough to
+    /// read) and counts the cells that match the code the board model
+    /// expects there: `(agreeing, read)`.
+    fn board_code_agreement(
+        &self,
+        gray: &GrayImage,
+        target: usize,
+        estimate: &PoseEstimate,
+    ) -> Option<(usize, usize)> {
+        let model = &self.targets[target];
+        let book = self
+            .books
+            .iter()
+            .find(|book| book.dictionary == model.spec.dictionary)?;
+        let bits = model.spec.dictionary.marker_bits as usize;
+        let camera_from_board = estimate.camera_from_target.pose;
+        let inverted = self.params.polarity == MarkerPolarity::WhiteOnBlack;
+        let (mut agreeing, mut read) = (0, 0);
+        for (id, corners) in &model.corners_by_id {
+            let projected: Option<Vec<Point2<f64>>> = corners
+                .iter()
+                .map(|corner| self.camera.project(&(camera_from_board * corner)))
+                .collect();
+            let Some(projected) = projected else { continue };
+            let corners_px = [projected[0], projected[1], projected[2], projected[3]];
+            if perimeter(&corners_px) / 4.0 < MIN_VERIFIED_CELL_PX * (bits + 2) as f64
+                || !corners_px.iter().all(|c| gray.contains(c.x, c.y, 2.0))
+            {
+                continue;
+            }
+            let Some(expected) = book.upright_bits(*id) else {
+                continue;
+            };
+            if let Some((a, r)) = code_agreement(gray, &corners_px, &expected, bits, inverted) {
+                agreeing += a;
+                read += r;
+            }
+        }
+        Some((agreeing, read))
     }
 
     /// ChArUco corners predicted from the board markers' pose with the full
@@ -435,6 +523,30 @@ impl RigDetector {
         }
         corners
     }
+}
+
+/// The largest distance between a refined board marker corner and its
+/// reprojection from the board pose, px (`None` without refined markers).
+fn marker_disagreement(
+    camera: &CameraModel,
+    estimate: &PoseEstimate,
+    seen: &[&MarkerDetection],
+    corners_by_id: &HashMap<u32, [Point3<f64>; 4]>,
+) -> Option<f64> {
+    let camera_from_board = estimate.camera_from_target.pose;
+    let mut worst: Option<f64> = None;
+    for marker in seen.iter().filter(|m| m.refined) {
+        let Some(model) = corners_by_id.get(&marker.id) else {
+            continue;
+        };
+        for (corner, pixel) in model.iter().zip(&marker.corners_px) {
+            let distance = camera
+                .project(&(camera_from_board * corner))
+                .map_or(f64::INFINITY, |projected| (projected - pixel).norm());
+            worst = Some(worst.map_or(distance, |w: f64| w.max(distance)));
+        }
+    }
+    worst
 }
 
 fn corner_observations(board: &CharucoSpec, corners: &[CharucoCorner]) -> Vec<PointObservation> {

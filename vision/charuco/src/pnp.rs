@@ -116,14 +116,15 @@ pub fn solve_pose(
     finish(observations, camera, params, best_pose)
 }
 
-/// Every distinct refined solution from the robust initialisation, best
-/// first, without the ambiguity test: for a predictor that a later, denser
-/// measurement will arbitrate (the ChArUco corners of a board).
+/// Every distinct refined solution from the robust initialisation with its
+/// RMS reprojection residual (px), best first, without the ambiguity test:
+/// for a predictor that a later, denser measurement will arbitrate (the
+/// ChArUco corners of a board).
 pub fn solve_pose_candidates(
     observations: &[PointObservation],
     camera: &CameraModel,
     params: &PoseSolverParams,
-) -> Result<Vec<Pose>, PoseRejection> {
+) -> Result<Vec<(Pose, f64)>, PoseRejection> {
     if observations.len() < params.min_points {
         return Err(PoseRejection::TooFewPoints {
             found: observations.len(),
@@ -143,13 +144,13 @@ pub fn solve_pose_candidates(
         .filter_map(|start| refine(observations, camera, start))
         .collect();
     solutions.sort_by(|a, b| a.1.total_cmp(&b.1));
-    let mut distinct: Vec<Pose> = Vec::new();
-    for (pose, _) in solutions {
+    let mut distinct: Vec<(Pose, f64)> = Vec::new();
+    for (pose, cost) in solutions {
         if distinct
             .iter()
-            .all(|kept| kept.rotation.angle_to(&pose.rotation) > SAME_SOLUTION_RAD)
+            .all(|(kept, _)| kept.rotation.angle_to(&pose.rotation) > SAME_SOLUTION_RAD)
         {
-            distinct.push(pose);
+            distinct.push((pose, (cost / observations.len() as f64).sqrt()));
         }
     }
     if distinct.is_empty() {

@@ -1,0 +1,14 @@
+//! Calibration of the rig.
+//!
+//! # Conventions
+//! - Poses are `parent_from_child`; perturbations act as `t + δt`,
+//!   `exp(δθ) R` (the `geometry` crate's convention).
+//! - Marker corners are raw distorted pixels in aruco order (TL, TR, BR, BL).
+//! - A surveyed square keeps the frame of the nominal square, fitted to the
+//!   surveyed marker centres without scale (Kabsch): the contract's rule.
+
+mod error;
+mod survey;
+
+pub use error::CalibError;
+pub use survey::{survey_markers, MarkerSurvey, SurveyResult, SurveyView};

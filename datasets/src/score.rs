@@ -42,9 +42,10 @@ pub struct TargetScore {
     /// Poses reported while present but with fewer visible markers (not an
     /// error; listed for completeness).
     pub poses_while_partly_visible: u64,
-    pub trans_mm: ErrorStats,
-    pub rot_deg: ErrorStats,
-    pub nees_mean: f64,
+    /// `None` when the target never got a pose.
+    pub trans_mm: Option<ErrorStats>,
+    pub rot_deg: Option<ErrorStats>,
+    pub nees_mean: Option<f64>,
     /// Share of scored frames with NEES ≤ 12.59.
     pub nees_under_chi2_95: f64,
     /// On a static scene (the truth never moves): RMS deviation of the
@@ -176,7 +177,7 @@ fn target_score(
         .iter()
         .filter_map(|s| nees(&s.truth, &s.estimate).ok())
         .collect();
-    let nees_mean = mean(&nees_values);
+    let nees_mean = (!nees_values.is_empty()).then(|| mean(&nees_values));
     let under = nees_values.iter().filter(|v| **v <= CHI2_6_95).count();
     let is_static = truths.len() > 1
         && truths.iter().all(|pose| {
@@ -241,15 +242,10 @@ fn mean(values: &[f64]) -> f64 {
     values.iter().sum::<f64>() / values.len() as f64
 }
 
-/// Median, 95th percentile (nearest rank), max and RMS.
-pub fn stats(values: &[f64]) -> ErrorStats {
+/// Median, 95th percentile (nearest rank), max and RMS; `None` for no values.
+pub fn stats(values: &[f64]) -> Option<ErrorStats> {
     if values.is_empty() {
-        return ErrorStats {
-            median: f64::NAN,
-            p95: f64::NAN,
-            max: f64::NAN,
-            rms: f64::NAN,
-        };
+        return None;
     }
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
@@ -261,12 +257,12 @@ pub fn stats(values: &[f64]) -> ErrorStats {
     } else {
         sorted[middle]
     };
-    ErrorStats {
+    Some(ErrorStats {
         median,
         p95: rank(0.95),
         max: sorted[sorted.len() - 1],
         rms: (sorted.iter().map(|v| v * v).sum::<f64>() / sorted.len() as f64).sqrt(),
-    }
+    })
 }
 
 impl ScoreReport {
@@ -290,20 +286,25 @@ impl ScoreReport {
             "{:<14} {:>7} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7} {:>7}\n",
             "", "%", "", "mm", "mm", "mm", "deg", "deg", "mean", "%", "mm"
         ));
+        let cell = |value: Option<f64>, decimals: usize| {
+            value.map_or("-".to_string(), |v| format!("{v:.decimals$}"))
+        };
         for (name, score) in &self.targets {
+            let trans = score.trans_mm.as_ref();
+            let rot = score.rot_deg.as_ref();
             out.push_str(&format!(
-                "{:<14} {:>7.1} {:>6} {:>8.3} {:>8.3} {:>8.3} {:>8.4} {:>8.4} {:>7.2} {:>7.1} {:>7}\n",
+                "{:<14} {:>7.1} {:>6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>7} {:>7.1} {:>7}\n",
                 name,
                 100.0 * score.detection_rate,
                 score.false_poses,
-                score.trans_mm.median,
-                score.trans_mm.p95,
-                score.trans_mm.max,
-                score.rot_deg.median,
-                score.rot_deg.p95,
-                score.nees_mean,
+                cell(trans.map(|t| t.median), 3),
+                cell(trans.map(|t| t.p95), 3),
+                cell(trans.map(|t| t.max), 3),
+                cell(rot.map(|r| r.median), 4),
+                cell(rot.map(|r| r.p95), 4),
+                cell(score.nees_mean, 2),
                 100.0 * score.nees_under_chi2_95,
-                score.jitter_mm.map_or("-".to_string(), |j| format!("{j:.3}")),
+                cell(score.jitter_mm, 3),
             ));
         }
         out
@@ -317,7 +318,7 @@ mod tests {
     #[test]
     fn order_statistics_use_nearest_rank() {
         let values: Vec<f64> = (1..=100).map(f64::from).collect();
-        let s = stats(&values);
+        let s = stats(&values).expect("values");
         assert_eq!((s.median, s.p95, s.max), (50.5, 95.0, 100.0));
     }
 }

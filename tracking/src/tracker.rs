@@ -45,6 +45,9 @@ pub struct CameraView {
     pub detections: ImageDetections,
     /// The camera in the reference frame, when it could be placed.
     pub reference_from_camera: Option<PoseWithCovariance>,
+    /// The cameras whose view of the reference board placed it: itself, or
+    /// the cameras it is related to when it cannot see the board.
+    pub placed_by: Vec<String>,
 }
 
 /// The tracker's answer for one frame.
@@ -171,10 +174,16 @@ impl RigTracker {
                             }
                             _ => None,
                         };
+                    let placed_by = if reference_from_camera.is_some() {
+                        vec![camera.clone()]
+                    } else {
+                        Vec::new()
+                    };
                     views.push(CameraView {
                         camera: camera.clone(),
                         detections,
                         reference_from_camera,
+                        placed_by,
                     });
                 }
                 Err(error) => warnings.push(FrameWarning {
@@ -220,16 +229,19 @@ impl RigTracker {
             .iter_mut()
             .filter(|view| view.reference_from_camera.is_none())
         {
-            let candidates: Vec<PoseWithCovariance> = placed
+            let (anchors, candidates): (Vec<String>, Vec<PoseWithCovariance>) = placed
                 .iter()
                 .filter_map(|(anchor, reference_from_anchor)| {
                     self.relations
                         .a_from_b(anchor, &view.camera)
                         .map(|anchor_from_camera| {
-                            reference_from_anchor.compose(&anchor_from_camera)
+                            (
+                                anchor.clone(),
+                                reference_from_anchor.compose(&anchor_from_camera),
+                            )
                         })
                 })
-                .collect();
+                .unzip();
             if candidates.is_empty() {
                 let has_targets = view
                     .detections
@@ -249,6 +261,7 @@ impl RigTracker {
                 continue;
             }
             view.reference_from_camera = fuse_information_weighted(&candidates).ok();
+            view.placed_by = anchors;
         }
     }
 
@@ -271,7 +284,7 @@ impl RigTracker {
                     reference,
                     &view.camera,
                     reference_from_camera,
-                    vec![view.camera.clone()],
+                    view.placed_by.clone(),
                     residual,
                 ));
             }

@@ -5,6 +5,8 @@
 //! watch ≤ 1.2 mm, p95 ≤ 3.5 mm, ≤ 0.3°; mean NEES in [3, 12] with ≥ 85 %
 //! of frames under 12.59; no pose for a target that is not there.
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::{benchvision, render, stderr, text};

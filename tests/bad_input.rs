@@ -1,6 +1,8 @@
 //! Bad input gets one clear message naming the file and the problem, and a
 //! non-zero exit; a corrupt frame in a sequence is skipped, never fatal.
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::{benchvision, render, stderr, text};

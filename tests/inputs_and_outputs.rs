@@ -1,6 +1,8 @@
 //! Video input with container timestamps, annotated frames, and the shipped
 //! example rig.
 
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use common::{benchvision, render, stderr, text};

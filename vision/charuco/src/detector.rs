@@ -88,8 +88,8 @@ pub enum TargetOutcome {
     NotSeen,
     /// Seen, but no trustworthy pose.
     Rejected(PoseRejection),
-    /// A pose.
-    Pose(PoseEstimate),
+    /// A pose (boxed: it is ten times the size of the other outcomes).
+    Pose(Box<PoseEstimate>),
 }
 
 /// One target's result.
@@ -423,7 +423,7 @@ impl RigDetector {
                             ),
                         })
                     }
-                    _ => TargetOutcome::Pose(estimate),
+                    _ => TargetOutcome::Pose(Box::new(estimate)),
                 },
             },
             Err(rejection) => TargetOutcome::Rejected(rejection),
@@ -561,7 +561,7 @@ fn corner_observations(board: &CharucoSpec, corners: &[CharucoCorner]) -> Vec<Po
 
 fn outcome(result: Result<PoseEstimate, PoseRejection>) -> TargetOutcome {
     match result {
-        Ok(estimate) => TargetOutcome::Pose(estimate),
+        Ok(estimate) => TargetOutcome::Pose(Box::new(estimate)),
         Err(rejection) => TargetOutcome::Rejected(rejection),
     }
 }

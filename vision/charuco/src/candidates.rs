@@ -9,6 +9,10 @@ use opencv::prelude::*;
 
 use crate::CharucoError;
 
+/// Two outlines are one when their perimeters differ by less than this factor
+/// (the two edges of a marker's thresholded ring differ by a few per cent).
+const MAX_DUPLICATE_PERIMETER_RATIO: f64 = 1.1;
+
 /// Tuning of the candidate search.
 #[derive(Debug, Clone)]
 pub struct CandidateParams {
@@ -32,10 +36,11 @@ pub struct CandidateParams {
 impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
-            // One small window: it keeps the thin white gap around ChArUco
-            // markers, and the outline of a large marker survives as a
-            // ring along its edge, whose outer contour is the outline.
-            threshold_windows_px: vec![5],
+            // A small window keeps the thin white gap around ChArUco
+            // markers; a larger one closes the rings of markers with wide,
+            // blurred borders (white-on-black prints), whose 1-px edge lines
+            // break up under the small one.
+            threshold_windows_px: vec![5, 15],
             threshold_offset: 10.0,
             min_perimeter_px: 36.0,
             polygon_accuracy: 0.04,
@@ -194,10 +199,15 @@ fn accept_quad(
 }
 
 /// The same outline found again (by the other threshold window, or as the
-/// hole inside a dark ring) is kept once: the index of its twin.
+/// hole inside a dark ring) is kept once: the index of its twin. Outlines of
+/// clearly different size are different things even when their corners are
+/// close — a ChArUco marker that nearly fills its square and the square's
+/// outline around it.
 fn duplicate_of(quads: &[Quad], quad: &Quad) -> Option<usize> {
     let tolerance = 0.04 * quad.perimeter();
     quads.iter().position(|other| {
+        let ratio = other.perimeter().max(quad.perimeter()) / other.perimeter().min(quad.perimeter());
+        ratio <= MAX_DUPLICATE_PERIMETER_RATIO &&
         quad.corners.iter().all(|corner| {
             other
                 .corners

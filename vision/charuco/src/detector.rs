@@ -354,8 +354,14 @@ impl RigDetector {
         // Few, small markers often leave their pose ambiguous; each candidate
         // predicts the chessboard corners, and the one whose predictions land
         // on saddles wins (the 40-corner pose that follows is unambiguous).
+        // A single marker (four points) may predict: its two candidate poses
+        // are both tried.
+        let predictor_solver = PoseSolverParams {
+            min_points: 4,
+            ..self.params.solver
+        };
         let predictors =
-            match solve_pose_candidates(&marker_points, &self.camera, &self.params.solver) {
+            match solve_pose_candidates(&marker_points, &self.camera, &predictor_solver) {
                 Ok(predictors) => predictors,
                 Err(rejection) => {
                     result.outcome = TargetOutcome::Rejected(rejection);

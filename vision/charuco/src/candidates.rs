@@ -13,15 +13,25 @@ use crate::CharucoError;
 /// (the two edges of a marker's thresholded ring differ by a few per cent).
 const MAX_DUPLICATE_PERIMETER_RATIO: f64 = 1.1;
 
+/// One thresholding of the image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThresholdPass {
+    /// 1 for the full image, 2 for the image halved in each direction
+    /// (a quarter of the pixels to trace; enough for large markers).
+    pub downscale: u32,
+    /// Adaptive-threshold window (odd), in pixels of the (scaled) image.
+    pub window_px: i32,
+}
+
 /// Tuning of the candidate search.
 #[derive(Debug, Clone)]
 pub struct CandidateParams {
-    /// Adaptive-threshold window sizes (odd, px); one pass each.
-    pub threshold_windows_px: Vec<i32>,
+    /// The thresholdings whose outlines are collected.
+    pub passes: Vec<ThresholdPass>,
     /// A pixel is dark when this many gray levels below its window's mean.
     pub threshold_offset: f64,
-    /// Smallest marker perimeter considered, px (a 5×5 marker needs about
-    /// 2 px per cell to be read).
+    /// Smallest marker perimeter considered, full-image px (a 5×5 marker
+    /// needs about 2 px per cell to be read).
     pub min_perimeter_px: f64,
     /// Polygon approximation tolerance as a share of the perimeter.
     pub polygon_accuracy: f64,
@@ -36,11 +46,22 @@ pub struct CandidateParams {
 impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
-            // A small window keeps the thin white gap around ChArUco
-            // markers; a larger one closes the rings of markers with wide,
-            // blurred borders (white-on-black prints), whose 1-px edge lines
-            // break up under the small one.
-            threshold_windows_px: vec![5, 15],
+            passes: vec![
+                // A small window at full resolution keeps the thin white gap
+                // around ChArUco markers.
+                ThresholdPass {
+                    downscale: 1,
+                    window_px: 5,
+                },
+                // A wide window (15 full-image px) closes the thresholded
+                // rings of markers with wide, blurred borders (white-on-black
+                // prints), whose 1-px edge lines break up under the small
+                // one; such markers are large, so half resolution suffices.
+                ThresholdPass {
+                    downscale: 2,
+                    window_px: 7,
+                },
+            ],
             threshold_offset: 10.0,
             min_perimeter_px: 36.0,
             polygon_accuracy: 0.04,
@@ -81,89 +102,108 @@ impl Quad {
 pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, CharucoError> {
     let width = f64::from(gray.cols());
     let height = f64::from(gray.rows());
-    let max_perimeter_px = 4.0 * width.max(height);
-    let mut quads: Vec<Quad> = Vec::new();
     let mut smoothed = Mat::default();
     let source = if params.presmooth_kernel_px > 1 {
-        let kernel =
-            opencv::core::Size::new(params.presmooth_kernel_px, params.presmooth_kernel_px);
-        imgproc::gaussian_blur(
-            gray,
-            &mut smoothed,
-            kernel,
-            0.0,
-            0.0,
-            opencv::core::BORDER_DEFAULT,
-        )
-        .map_err(CharucoError::opencv("GaussianBlur"))?;
+        let kernel = opencv::core::Size::new(params.presmooth_kernel_px, params.presmooth_kernel_px);
+        imgproc::gaussian_blur(gray, &mut smoothed, kernel, 0.0, 0.0, opencv::core::BORDER_DEFAULT)
+            .map_err(CharucoError::opencv("GaussianBlur"))?;
         &smoothed
     } else {
         gray
     };
-    let mut thresholded = Mat::default();
-    for &window in &params.threshold_windows_px {
-        imgproc::adaptive_threshold(
+    let mut halved = Mat::default();
+    if params.passes.iter().any(|pass| pass.downscale == 2) {
+        imgproc::resize(
             source,
-            &mut thresholded,
-            255.0,
-            imgproc::ADAPTIVE_THRESH_MEAN_C,
-            imgproc::THRESH_BINARY_INV,
-            window,
-            params.threshold_offset,
+            &mut halved,
+            opencv::core::Size::new(gray.cols() / 2, gray.rows() / 2),
+            0.0,
+            0.0,
+            imgproc::INTER_AREA,
         )
-        .map_err(CharucoError::opencv("adaptiveThreshold"))?;
-        let mut contours: Vector<Vector<Point>> = Vector::new();
-        imgproc::find_contours(
-            &thresholded,
-            &mut contours,
-            imgproc::RETR_LIST,
-            imgproc::CHAIN_APPROX_SIMPLE,
-            Point::new(0, 0),
-        )
-        .map_err(CharucoError::opencv("findContours"))?;
-        let mut polygon: Vector<Point> = Vector::new();
-        for contour in contours.iter() {
-            // With CHAIN_APPROX_SIMPLE a contour of n points spans at least n
-            // pixels; a cheap pre-filter before measuring its length.
-            if contour.len() < 4 {
-                continue;
-            }
-            let length =
-                imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
-            if length < params.min_perimeter_px || length > max_perimeter_px {
-                continue;
-            }
-            imgproc::approx_poly_dp(
-                &contour,
-                &mut polygon,
-                length * params.polygon_accuracy,
-                true,
-            )
+        .map_err(CharucoError::opencv("resize"))?;
+    }
+    let mut quads: Vec<Quad> = Vec::new();
+    for pass in &params.passes {
+        let (image, scale) = match pass.downscale {
+            2 => (&halved, 2.0),
+            _ => (source, 1.0),
+        };
+        collect_quads(image, *pass, scale, width, height, params, &mut quads)?;
+    }
+    Ok(quads)
+}
+
+/// Thresholds `image` (the full image scaled down by `scale`) and adds the
+/// quads it outlines, in full-image pixels.
+fn collect_quads(
+    image: &Mat,
+    pass: ThresholdPass,
+    scale: f64,
+    width: f64,
+    height: f64,
+    params: &CandidateParams,
+    quads: &mut Vec<Quad>,
+) -> Result<(), CharucoError> {
+    let max_perimeter_px = 4.0 * width.max(height);
+    let mut thresholded = Mat::default();
+    imgproc::adaptive_threshold(
+        image,
+        &mut thresholded,
+        255.0,
+        imgproc::ADAPTIVE_THRESH_MEAN_C,
+        imgproc::THRESH_BINARY_INV,
+        pass.window_px,
+        params.threshold_offset,
+    )
+    .map_err(CharucoError::opencv("adaptiveThreshold"))?;
+    let mut contours: Vector<Vector<Point>> = Vector::new();
+    imgproc::find_contours(
+        &thresholded,
+        &mut contours,
+        imgproc::RETR_LIST,
+        imgproc::CHAIN_APPROX_SIMPLE,
+        Point::new(0, 0),
+    )
+    .map_err(CharucoError::opencv("findContours"))?;
+    let mut polygon: Vector<Point> = Vector::new();
+    for contour in contours.iter() {
+        // With CHAIN_APPROX_SIMPLE a contour of n points spans at least n
+        // pixels; a cheap pre-filter before measuring its length.
+        if contour.len() < 4 {
+            continue;
+        }
+        let length = scale * imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
+        if length < params.min_perimeter_px || length > max_perimeter_px {
+            continue;
+        }
+        imgproc::approx_poly_dp(&contour, &mut polygon, length / scale * params.polygon_accuracy, true)
             .map_err(CharucoError::opencv("approxPolyDP"))?;
-            if polygon.len() != 4
-                || !imgproc::is_contour_convex(&polygon)
-                    .map_err(CharucoError::opencv("isContourConvex"))?
-            {
-                continue;
-            }
-            let mut corners = [Point2::origin(); 4];
-            for (slot, point) in corners.iter_mut().zip(polygon.iter()) {
-                *slot = Point2::new(f64::from(point.x), f64::from(point.y));
-            }
-            if let Some(quad) = accept_quad(corners, width, height, params) {
-                match duplicate_of(&quads, &quad) {
-                    // The outer outline of a dark ring is the marker's edge;
-                    // the inner one (the hole) lies a threshold window inside.
-                    Some(index) if quads[index].perimeter() < quad.perimeter() => {
-                        quads[index] = quad
-                    }
-                    Some(_) => {}
-                    None => quads.push(quad),
-                }
+        if polygon.len() != 4
+            || !imgproc::is_contour_convex(&polygon).map_err(CharucoError::opencv("isContourConvex"))?
+        {
+            continue;
+        }
+        let mut corners = [Point2::origin(); 4];
+        for (slot, point) in corners.iter_mut().zip(polygon.iter()) {
+            // Pixel centres: full-image pixel (2i + 0.5) is the centre of
+            // half-image pixel i.
+            *slot = Point2::new(
+                scale * f64::from(point.x) + 0.5 * (scale - 1.0),
+                scale * f64::from(point.y) + 0.5 * (scale - 1.0),
+            );
+        }
+        if let Some(quad) = accept_quad(corners, width, height, params) {
+            match duplicate_of(quads, &quad) {
+                // The outer outline of a dark ring is the marker's edge;
+                // the inner one (the hole) lies a threshold window inside.
+                Some(index) if quads[index].perimeter() < quad.perimeter() => quads[index] = quad,
+                Some(_) => {}
+                None => quads.push(quad),
             }
         }
     }
-    Ok(quads)
+    Ok(())
 }
 
 fn accept_quad(

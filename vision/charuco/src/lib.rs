@@ -22,7 +22,7 @@ mod homography;
 mod pnp;
 mod saddle;
 
-pub use candidates::{find_quads, CandidateParams, Quad};
+pub use candidates::{find_quads, CandidateParams, Quad, ThresholdPass};
 pub use decode::{decode_quad, DecodedMarker, MarkerPolarity};
 pub use detector::{
     CharucoCorner, DetectorParams, ImageDetections, MarkerDetection, RigDetector, TargetOutcome,

@@ -104,9 +104,17 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
     let height = f64::from(gray.rows());
     let mut smoothed = Mat::default();
     let source = if params.presmooth_kernel_px > 1 {
-        let kernel = opencv::core::Size::new(params.presmooth_kernel_px, params.presmooth_kernel_px);
-        imgproc::gaussian_blur(gray, &mut smoothed, kernel, 0.0, 0.0, opencv::core::BORDER_DEFAULT)
-            .map_err(CharucoError::opencv("GaussianBlur"))?;
+        let kernel =
+            opencv::core::Size::new(params.presmooth_kernel_px, params.presmooth_kernel_px);
+        imgproc::gaussian_blur(
+            gray,
+            &mut smoothed,
+            kernel,
+            0.0,
+            0.0,
+            opencv::core::BORDER_DEFAULT,
+        )
+        .map_err(CharucoError::opencv("GaussianBlur"))?;
         &smoothed
     } else {
         gray
@@ -173,14 +181,21 @@ fn collect_quads(
         if contour.len() < 4 {
             continue;
         }
-        let length = scale * imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
+        let length = scale
+            * imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
         if length < params.min_perimeter_px || length > max_perimeter_px {
             continue;
         }
-        imgproc::approx_poly_dp(&contour, &mut polygon, length / scale * params.polygon_accuracy, true)
-            .map_err(CharucoError::opencv("approxPolyDP"))?;
+        imgproc::approx_poly_dp(
+            &contour,
+            &mut polygon,
+            length / scale * params.polygon_accuracy,
+            true,
+        )
+        .map_err(CharucoError::opencv("approxPolyDP"))?;
         if polygon.len() != 4
-            || !imgproc::is_contour_convex(&polygon).map_err(CharucoError::opencv("isContourConvex"))?
+            || !imgproc::is_contour_convex(&polygon)
+                .map_err(CharucoError::opencv("isContourConvex"))?
         {
             continue;
         }
@@ -246,13 +261,14 @@ fn accept_quad(
 fn duplicate_of(quads: &[Quad], quad: &Quad) -> Option<usize> {
     let tolerance = 0.04 * quad.perimeter();
     quads.iter().position(|other| {
-        let ratio = other.perimeter().max(quad.perimeter()) / other.perimeter().min(quad.perimeter());
-        ratio <= MAX_DUPLICATE_PERIMETER_RATIO &&
-        quad.corners.iter().all(|corner| {
-            other
-                .corners
-                .iter()
-                .any(|other_corner| (corner - other_corner).norm() < tolerance)
-        })
+        let ratio =
+            other.perimeter().max(quad.perimeter()) / other.perimeter().min(quad.perimeter());
+        ratio <= MAX_DUPLICATE_PERIMETER_RATIO
+            && quad.corners.iter().all(|corner| {
+                other
+                    .corners
+                    .iter()
+                    .any(|other_corner| (corner - other_corner).norm() < tolerance)
+            })
     })
 }

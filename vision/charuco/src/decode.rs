@@ -61,9 +61,21 @@ pub fn decode_quad(
         .collect();
     sizes.sort_unstable();
     sizes.dedup();
+    let unit_square = [
+        Point2::new(0.0, 0.0),
+        Point2::new(1.0, 0.0),
+        Point2::new(1.0, 1.0),
+        Point2::new(0.0, 1.0),
+    ];
+    let homography = Homography::from_four_points(&unit_square, &quad.corners)?;
     let mut best: Option<DecodedMarker> = None;
     for bits in sizes {
-        let Some(cells) = read_cells(image, quad, bits as usize + 2) else {
+        let side = bits as usize + 2;
+        // A one-sample read of the border rejects most candidates cheaply.
+        if !border_plausible(image, &homography, side, polarity) {
+            continue;
+        }
+        let Some(cells) = read_cells(image, &homography, side, &CELL_SAMPLE_OFFSETS) else {
             continue;
         };
         for &inverted in inversions(polarity) {
@@ -113,7 +125,14 @@ pub fn code_agreement(
     inverted: bool,
 ) -> Option<(usize, usize)> {
     let side = bits + 2;
-    let cells = read_cells(image, &Quad { corners: *corners }, side)?;
+    let unit_square = [
+        Point2::new(0.0, 0.0),
+        Point2::new(1.0, 0.0),
+        Point2::new(1.0, 1.0),
+        Point2::new(0.0, 1.0),
+    ];
+    let homography = Homography::from_four_points(&unit_square, corners)?;
+    let cells = read_cells(image, &homography, side, &CELL_SAMPLE_OFFSETS)?;
     let threshold = otsu_threshold(&cells)?;
     let mut agreeing = 0;
     for row in 0..side {
@@ -137,31 +156,76 @@ fn inversions(polarity: MarkerPolarity) -> &'static [bool] {
     }
 }
 
-/// Mean gray level of each cell of a `side`×`side` grid spanning the quad.
-fn read_cells(image: &GrayImage, quad: &Quad, side: usize) -> Option<Vec<f64>> {
-    let extent = side as f64;
-    let grid_corners = [
-        Point2::new(0.0, 0.0),
-        Point2::new(extent, 0.0),
-        Point2::new(extent, extent),
-        Point2::new(0.0, extent),
-    ];
-    let homography = Homography::from_four_points(&grid_corners, &quad.corners)?;
+/// Mean gray level of each cell of a `side`×`side` grid spanning the quad
+/// (`homography` maps the unit square onto it), sampled at `offsets` (in
+/// cells) around each cell centre.
+fn read_cells(
+    image: &GrayImage,
+    homography: &Homography,
+    side: usize,
+    offsets: &[f64],
+) -> Option<Vec<f64>> {
+    let cell = 1.0 / side as f64;
+    let samples = (offsets.len() * offsets.len()) as f64;
     let mut cells = Vec::with_capacity(side * side);
     for row in 0..side {
         for column in 0..side {
             let mut sum = 0.0;
-            for dy in CELL_SAMPLE_OFFSETS {
-                for dx in CELL_SAMPLE_OFFSETS {
-                    let pixel = homography
-                        .apply(Point2::new(column as f64 + 0.5 + dx, row as f64 + 0.5 + dy));
+            for dy in offsets {
+                for dx in offsets {
+                    let pixel = homography.apply(Point2::new(
+                        (column as f64 + 0.5 + dx) * cell,
+                        (row as f64 + 0.5 + dy) * cell,
+                    ));
                     sum += image.sample(pixel.x, pixel.y)?;
                 }
             }
-            cells.push(sum / 9.0);
+            cells.push(sum / samples);
         }
     }
     Some(cells)
+}
+
+/// True when the border cells, one sample each, are mostly of the border's
+/// colour relative to the inner cells: a necessary condition for a marker
+/// of this size, checked before the full read.
+fn border_plausible(
+    image: &GrayImage,
+    homography: &Homography,
+    side: usize,
+    polarity: MarkerPolarity,
+) -> bool {
+    let Some(cells) = read_cells(image, homography, side, &[0.0]) else {
+        return false;
+    };
+    // Mid-range rather than Otsu: no sort, and good enough to reject.
+    let (low, high) = cells.iter().fold((f64::MAX, f64::MIN), |(low, high), &v| {
+        (low.min(v), high.max(v))
+    });
+    if high - low < MIN_CELL_CONTRAST {
+        return false;
+    }
+    let threshold = 0.5 * (low + high);
+    let border_cells = 4 * side - 4;
+    let mut dark_border = 0usize;
+    for row in 0..side {
+        for column in 0..side {
+            let on_border = row == 0 || column == 0 || row == side - 1 || column == side - 1;
+            if on_border && cells[row * side + column] < threshold {
+                dark_border += 1;
+            }
+        }
+    }
+    // Twice the final tolerance: one sample per cell is noisier.
+    let allowed = (2.0 * MAX_BORDER_ERROR_RATE * border_cells as f64).ceil() as usize;
+    inversions(polarity).iter().any(|&inverted| {
+        let wrong = if inverted {
+            dark_border
+        } else {
+            border_cells - dark_border
+        };
+        wrong <= allowed
+    })
 }
 
 struct ReadCode {

@@ -54,8 +54,10 @@ impl<'a> GrayImage<'a> {
         if !(x >= 0.0 && y >= 0.0) {
             return None;
         }
-        let x0 = x.floor() as usize;
-        let y0 = y.floor() as usize;
+        // Truncation is floor for the non-negative coordinates left here, and
+        // unlike `f64::floor` it needs no libm call on baseline x86-64.
+        let x0 = x as usize;
+        let y0 = y as usize;
         if x0 + 1 >= self.width || y0 + 1 >= self.height {
             return None;
         }

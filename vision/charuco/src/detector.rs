@@ -48,6 +48,8 @@ const MIN_CODE_AGREEMENT: f64 = 0.75;
 const MIN_VERIFIED_CELLS: usize = 100;
 /// Markers with smaller cells are too blurred to read reliably, px.
 const MIN_VERIFIED_CELL_PX: f64 = 2.0;
+/// Board markers may read with up to N²/5 wrong cells (5 of a 5×5 code).
+const LENIENT_BIT_ERROR_DIVISOR: u32 = 5;
 /// Re-predictions of the chessboard corners from those already found.
 const GROWTH_ROUNDS: usize = 3;
 /// A saddle that lands farther than this share of a square from its
@@ -146,10 +148,24 @@ impl RigDetector {
                     reason: format!("the rig has no camera {camera_name:?}"),
                 })?;
         let dictionaries = rig.dictionaries();
-        let books = dictionaries
+        let mut books = dictionaries
             .iter()
             .map(|dictionary| CodeBook::new(*dictionary))
             .collect::<Result<Vec<_>, _>>()?;
+        // Small ChArUco markers far away often read with a few wrong cells;
+        // the board's own ids are read leniently, because a board pose must
+        // then pass its chessboard corners and the board-wide code check.
+        for spec in &rig.targets {
+            if spec.charuco().is_some() {
+                if let Some(book) = books
+                    .iter_mut()
+                    .find(|book| book.dictionary == spec.dictionary)
+                {
+                    let bits = spec.dictionary.marker_bits;
+                    book.set_lenient(spec.marker_ids(), bits * bits / LENIENT_BIT_ERROR_DIVISOR);
+                }
+            }
+        }
         let mut targets = Vec::new();
         let mut owner = HashMap::new();
         for (index, spec) in rig.targets.iter().enumerate() {

@@ -13,12 +13,20 @@ use crate::CharucoError;
 /// a little stricter because four dictionaries are searched at once.
 const CORRECTION_RATE: f64 = 0.5;
 
+/// A lenient read must be this many bits closer to its code than to any
+/// other code (and rotation) of the lenient set.
+const LENIENT_MARGIN_BITS: u32 = 3;
+
 /// One dictionary's codes, `codes[id][rotation]`.
 pub struct CodeBook {
     pub dictionary: rig::Dictionary,
     codes: Vec<[u64; 4]>,
     /// Bit errors still accepted as a match.
     max_bit_errors: u32,
+    /// Ids read with a larger tolerance when nothing else matches: the few
+    /// markers of a ChArUco board, far apart in code space, whose reads are
+    /// then checked against the board's chessboard corners and codes.
+    lenient: Option<(Vec<u32>, u32)>,
 }
 
 /// A code read from an image matched to a dictionary entry.
@@ -89,11 +97,53 @@ impl CodeBook {
             dictionary,
             codes,
             max_bit_errors,
+            lenient: None,
         })
     }
 
-    /// The closest code within the correction capacity, if any.
+    /// Reads `ids` with up to `max_bit_errors` errors when the regular search
+    /// finds nothing (see the field's documentation).
+    pub fn set_lenient(&mut self, ids: Vec<u32>, max_bit_errors: u32) {
+        self.lenient = Some((ids, max_bit_errors.max(self.max_bit_errors)));
+    }
+
+    /// The closest code within the correction capacity, if any; failing
+    /// that, a lenient id that is unambiguously closest.
     pub fn identify(&self, code: u64) -> Option<CodeMatch> {
+        self.identify_strict(code)
+            .or_else(|| self.identify_lenient(code))
+    }
+
+    fn identify_lenient(&self, code: u64) -> Option<CodeMatch> {
+        let (ids, max_bit_errors) = self.lenient.as_ref()?;
+        let mut best: Option<CodeMatch> = None;
+        let mut second = u32::MAX;
+        for &id in ids {
+            let rotations = self.codes.get(id as usize)?;
+            for (rotation, candidate) in rotations.iter().enumerate() {
+                let bit_errors = (candidate ^ code).count_ones();
+                match best {
+                    Some(b) if bit_errors >= b.bit_errors => second = second.min(bit_errors),
+                    _ => {
+                        if let Some(b) = best {
+                            second = second.min(b.bit_errors);
+                        }
+                        best = Some(CodeMatch {
+                            id,
+                            rotation,
+                            bit_errors,
+                        });
+                    }
+                }
+            }
+        }
+        // Unambiguous: clearly closer to one code than to any other.
+        best.filter(|b| {
+            b.bit_errors <= *max_bit_errors && second >= b.bit_errors + LENIENT_MARGIN_BITS
+        })
+    }
+
+    fn identify_strict(&self, code: u64) -> Option<CodeMatch> {
         let mut best: Option<CodeMatch> = None;
         for (id, rotations) in self.codes.iter().enumerate() {
             for (rotation, candidate) in rotations.iter().enumerate() {

@@ -394,7 +394,13 @@ impl RigDetector {
         // window of the first prediction: re-predict from the corners found
         // so far until no more are found.
         for _ in 0..GROWTH_ROUNDS {
-            let observations = corner_observations(board, &corners);
+            // While few saddles are found, the markers' corners help place
+            // the next prediction; once there are many, the saddles alone
+            // (far more precise) do.
+            let mut observations = corner_observations(board, &corners);
+            if corners.len() < MIN_CHARUCO_CORNERS * 2 {
+                observations.extend(marker_points.iter().copied());
+            }
             let growth_solver = PoseSolverParams {
                 min_points: 4,
                 ..self.params.solver
@@ -534,7 +540,9 @@ impl RigDetector {
                 .norm()
                 .min((along_y - predicted).norm());
             let square_px = gap_px * board.square_length_m / gap_m;
-            let Some(refined) = refine_saddle(gray, predicted, SaddleWindow::for_gap(gap_px))
+            let Some(refined) =
+                refine_saddle(gray, predicted, SaddleWindow::for_search(gap_px, square_px))
+                    .and_then(|found| refine_saddle(gray, found, SaddleWindow::for_gap(gap_px)))
             else {
                 continue;
             };

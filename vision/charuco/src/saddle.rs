@@ -14,6 +14,10 @@ const MAX_ITERATIONS: usize = 8;
 /// Converged when a step is below this, px.
 const CONVERGED_PX: f64 = 0.005;
 
+/// Reach of the search window, in squares: the white gap and the markers'
+/// borders, short of their code cells.
+const SEARCH_REACH_SQUARES: f64 = 0.16;
+
 /// The fit window.
 #[derive(Debug, Clone, Copy)]
 pub struct SaddleWindow {
@@ -22,11 +26,24 @@ pub struct SaddleWindow {
 }
 
 impl SaddleWindow {
-    /// A window for a ChArUco corner whose white gap to the neighbouring
-    /// markers is `gap_px` wide in the image.
+    /// The final window for a ChArUco corner whose white gap to the
+    /// neighbouring markers is `gap_px` wide in the image: inside the gap,
+    /// where the pattern is exactly an X.
     pub fn for_gap(gap_px: f64) -> SaddleWindow {
         SaddleWindow {
             half_size_px: (0.9 * gap_px).clamp(1.5, 5.0),
+        }
+    }
+
+    /// A wider window to find the corner from a rough prediction on small
+    /// squares (`square_px` wide): it may reach past the gap into the
+    /// markers' black borders, which are only roughly symmetric about the
+    /// corner, so the result is refined again with [`SaddleWindow::for_gap`].
+    pub fn for_search(gap_px: f64, square_px: f64) -> SaddleWindow {
+        SaddleWindow {
+            half_size_px: (0.9 * gap_px)
+                .max(SEARCH_REACH_SQUARES * square_px)
+                .clamp(1.5, 5.0),
         }
     }
 }

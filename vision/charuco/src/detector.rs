@@ -50,6 +50,12 @@ const MIN_VERIFIED_CELLS: usize = 100;
 const MIN_VERIFIED_CELL_PX: f64 = 2.0;
 /// Board markers may read with up to N²/5 wrong cells (5 of a 5×5 code).
 const LENIENT_BIT_ERROR_DIVISOR: u32 = 5;
+/// ChArUco corners are saddle points good to a tenth of a pixel or two; a
+/// board pose fitting them worse than this is resting on something else.
+const MAX_CHARUCO_RESIDUAL_PX: f64 = 0.5;
+/// Without a code check, a board pose needs this many corners (and two
+/// decoded markers).
+const MIN_UNVERIFIED_CORNERS: usize = 16;
 /// Re-predictions of the chessboard corners from those already found.
 const GROWTH_ROUNDS: usize = 3;
 /// A saddle that lands farther than this share of a square from its
@@ -384,15 +390,62 @@ impl RigDetector {
                     return result;
                 }
             };
-        let mut corners = predictors
+        // Each hypothesis is grown and checked on its own; the verified one
+        // whose marker codes agree best wins. Choosing by corner count alone
+        // can prefer a wrong hypothesis that lands on saddles of the
+        // periodic chessboard.
+        let mut best: Option<(f64, Vec<CharucoCorner>, TargetOutcome)> = None;
+        let mut fallback: Option<(Vec<CharucoCorner>, TargetOutcome)> = None;
+        for (camera_from_board, _) in predictors
             .iter()
             .filter(|(_, rms_px)| *rms_px <= MAX_PREDICTOR_RMS_PX)
-            .map(|(camera_from_board, _)| self.charuco_corners(gray, board, camera_from_board))
-            .max_by_key(|corners| corners.len())
-            .unwrap_or_default();
-        // Corners far from the decoded markers may lie beyond the saddle
-        // window of the first prediction: re-predict from the corners found
-        // so far until no more are found.
+        {
+            let corners = self.grow_charuco_corners(gray, board, camera_from_board, &marker_points);
+            let (outcome, agreement) =
+                self.verified_board_pose(gray, index, board, &corners, &seen);
+            match outcome {
+                TargetOutcome::Pose(_) => {
+                    if best.as_ref().is_none_or(|(score, _, _)| agreement > *score) {
+                        best = Some((agreement, corners, outcome));
+                    }
+                }
+                _ => {
+                    if fallback
+                        .as_ref()
+                        .is_none_or(|(kept, _)| corners.len() > kept.len())
+                    {
+                        fallback = Some((corners, outcome));
+                    }
+                }
+            }
+        }
+        let (corners, outcome) = match (best, fallback) {
+            (Some((_, corners, outcome)), _) => (corners, outcome),
+            (None, Some(rejected)) => rejected,
+            (None, None) => (
+                Vec::new(),
+                TargetOutcome::Rejected(PoseRejection::Degenerate {
+                    reason: "the board's markers reproject too poorly to predict its corners"
+                        .into(),
+                }),
+            ),
+        };
+        result.outcome = outcome;
+        result.charuco_corners = corners;
+        result
+    }
+
+    /// ChArUco corners from one predicted board pose, re-predicted from the
+    /// corners found so far until no more are found: corners far from the
+    /// decoded markers may lie beyond the first prediction's reach.
+    fn grow_charuco_corners(
+        &self,
+        gray: &GrayImage,
+        board: &CharucoSpec,
+        camera_from_board: &geometry::Pose,
+        marker_points: &[PointObservation],
+    ) -> Vec<CharucoCorner> {
+        let mut corners = self.charuco_corners(gray, board, camera_from_board);
         for _ in 0..GROWTH_ROUNDS {
             // While few saddles are found, the markers' corners help place
             // the next prediction; once there are many, the saddles alone
@@ -405,59 +458,102 @@ impl RigDetector {
                 min_points: 4,
                 ..self.params.solver
             };
-            let Some(camera_from_board) =
-                solve_pose_candidates(&observations, &self.camera, &growth_solver)
-                    .ok()
-                    .and_then(|poses| poses.first().map(|(pose, _)| *pose))
+            let Some(next) = solve_pose_candidates(&observations, &self.camera, &growth_solver)
+                .ok()
+                .and_then(|poses| poses.first().map(|(pose, _)| *pose))
             else {
                 break;
             };
-            let grown = self.charuco_corners(gray, board, &camera_from_board);
+            let grown = self.charuco_corners(gray, board, &next);
             if grown.len() <= corners.len() {
                 break;
             }
             corners = grown;
         }
-        let observations = corner_observations(board, &corners);
+        corners
+    }
+
+    /// The board pose from its ChArUco corners, accepted only when the
+    /// board's refined markers reproject onto it and its marker codes read
+    /// where it puts them; with the share of agreeing code cells.
+    fn verified_board_pose(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        board: &CharucoSpec,
+        corners: &[CharucoCorner],
+        seen: &[&MarkerDetection],
+    ) -> (TargetOutcome, f64) {
+        let model = &self.targets[index];
+        let observations = corner_observations(board, corners);
         let solver = PoseSolverParams {
             min_points: MIN_CHARUCO_CORNERS,
             ..self.params.solver
         };
-        result.outcome = match solve_pose(&observations, &self.camera, &solver) {
-            Ok(estimate) => match marker_disagreement(
-                &self.camera,
-                &estimate,
-                &seen,
-                &model.corners_by_id,
-            ) {
-                // The chessboard is periodic: a pose grown from a misread
-                // marker can sit on saddles one square off. The markers the
-                // board pose came from must agree with it.
-                Some(worst_px) if worst_px > MAX_MARKER_DISAGREEMENT_PX => {
-                    TargetOutcome::Rejected(PoseRejection::Degenerate {
-                        reason: format!(
-                            "ChArUco corners disagree with the board's markers by {worst_px:.1} px"
-                        ),
-                    })
-                }
-                _ => match self.board_code_agreement(gray, index, &estimate) {
-                    Some((agreeing, read))
-                        if read >= MIN_VERIFIED_CELLS
-                            && (agreeing as f64) < MIN_CODE_AGREEMENT * read as f64 =>
-                    {
-                        TargetOutcome::Rejected(PoseRejection::Degenerate {
-                            reason: format!(
-                                "the board's marker codes do not match its pose ({agreeing} of {read} cells)"
-                            ),
-                        })
-                    }
-                    _ => TargetOutcome::Pose(Box::new(estimate)),
-                },
-            },
-            Err(rejection) => TargetOutcome::Rejected(rejection),
+        let estimate = match solve_pose(&observations, &self.camera, &solver) {
+            Ok(estimate) => estimate,
+            Err(rejection) => return (TargetOutcome::Rejected(rejection), 0.0),
         };
-        result.charuco_corners = corners;
-        result
+        // The chessboard is periodic: a pose grown from a misread marker can
+        // sit on saddles one square off. The markers the board pose came
+        // from must agree with it, and so must the codes it predicts.
+        if let Some(worst_px) =
+            marker_disagreement(&self.camera, &estimate, seen, &model.corners_by_id)
+        {
+            if worst_px > MAX_MARKER_DISAGREEMENT_PX {
+                let reason = format!(
+                    "ChArUco corners disagree with the board's markers by {worst_px:.1} px"
+                );
+                return (
+                    TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
+                    0.0,
+                );
+            }
+        }
+        if estimate.residual_px > MAX_CHARUCO_RESIDUAL_PX {
+            let reason = format!(
+                "ChArUco corners fit the board only to {:.2} px RMS",
+                estimate.residual_px
+            );
+            return (
+                TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
+                0.0,
+            );
+        }
+        let (agreeing, read) = self
+            .board_code_agreement(gray, index, &estimate)
+            .unwrap_or((0, 0));
+        let agreement = if read > 0 {
+            agreeing as f64 / read as f64
+        } else {
+            0.0
+        };
+        if read >= MIN_VERIFIED_CELLS {
+            if agreement < MIN_CODE_AGREEMENT {
+                let reason = format!(
+                    "the board's marker codes do not match its pose ({agreeing} of {read} cells)"
+                );
+                return (
+                    TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
+                    agreement,
+                );
+            }
+        } else {
+            // Markers too small to read back: only a pose resting on several
+            // decoded markers and many corners is trusted.
+            let refined_markers = seen.iter().filter(|m| m.refined).count();
+            if refined_markers < 2 || corners.len() < MIN_UNVERIFIED_CORNERS {
+                let reason = format!(
+                    "board too small to verify ({} corners, {refined_markers} refined markers)",
+                    corners.len()
+                );
+                return (
+                    TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
+                    0.0,
+                );
+            }
+        }
+        (TargetOutcome::Pose(Box::new(estimate)), agreement)
     }
 
     /// Reads every board marker where the pose puts it (those large enough to

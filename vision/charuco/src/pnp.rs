@@ -16,9 +16,10 @@ const MAX_ITERATIONS: usize = 30;
 const AMBIGUITY_RATIO: f64 = 1.5;
 /// Two solutions closer than this are the same solution, radians.
 const SAME_SOLUTION_RAD: f64 = 0.02;
-/// A point is an outlier beyond this many σ̂ (and beyond `MIN_OUTLIER_PX`).
-const OUTLIER_SIGMAS: f64 = 4.0;
-const MIN_OUTLIER_PX: f64 = 1.0;
+/// A point is an outlier beyond this many median residuals (about 4σ for
+/// Gaussian corner noise) and beyond `MIN_OUTLIER_PX`.
+const OUTLIER_MEDIANS: f64 = 3.5;
+const MIN_OUTLIER_PX: f64 = 0.5;
 /// A pose whose rotation is this uncertain (1σ, rad) is degenerate.
 const MAX_ROTATION_SIGMA_RAD: f64 = 0.05;
 
@@ -167,10 +168,12 @@ fn finish(
     start: Pose,
 ) -> Result<PoseEstimate, PoseRejection> {
     let residuals = residual_norms(observations, camera, &start);
-    let sum_squares: f64 = residuals.iter().map(|r| r * r).sum();
-    let dof = (2 * observations.len()).saturating_sub(6).max(1) as f64;
-    let sigma = (sum_squares / dof).sqrt();
-    let limit = (OUTLIER_SIGMAS * sigma * std::f64::consts::SQRT_2).max(MIN_OUTLIER_PX);
+    // The median residual, not the RMS: a few gross outliers inflate the RMS
+    // until they no longer look like outliers.
+    let mut sorted = residuals.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    let limit = (OUTLIER_MEDIANS * median).max(MIN_OUTLIER_PX);
     let inliers: Vec<PointObservation> = observations
         .iter()
         .zip(&residuals)

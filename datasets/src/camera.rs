@@ -1,41 +1,13 @@
-//! The pinhole + OpenCV distortion camera model: projection and its inverse.
-//!
-//! Normalised coordinates are `(X/Z, Y/Z)` of a point in the OpenCV camera
-//! frame (x right, y down, z forward). The forward model is OpenCV's
-//! `projectPoints`:
-//!
-//! ```text
-//! r² = x² + y²
-//! radial = (1 + k1 r² + k2 r⁴ + k3 r⁶) / (1 + k4 r² + k5 r⁴ + k6 r⁶)
-//! x'' = x radial + 2 p1 x y + p2 (r² + 2x²) + s1 r² + s2 r⁴
-//! y'' = y radial + p1 (r² + 2y²) + 2 p2 x y + s3 r² + s4 r⁴
-//! u = fx x'' + cx,  v = fy y'' + cy
-//! ```
-//!
-//! with integer pixel coordinates at pixel centres.
+//! The rendering camera: the shared pinhole + OpenCV distortion model
+//! ([`geometry::CameraModel`], whose documentation gives the formulas) with
+//! the image it renders and the checks a renderer needs (no skew, no tilted
+//! sensor), in OpenCV's pixel convention (integer pixel coordinates at pixel
+//! centres).
 
 use nalgebra::{Matrix2, Point2, Point3, Vector2, Vector3};
 use rig::Intrinsics;
 
 use crate::DatasetError;
-
-/// Largest normalised radius the model is checked for monotonicity up to
-/// (about 84° off axis).
-const RADIUS_SCAN_LIMIT: f64 = 10.0;
-/// Residual (normalised units) below which the inverse distortion is
-/// accepted: 1e-10 is about 1.5e-7 px at fx = 1500.
-const UNDISTORT_TOLERANCE: f64 = 1e-10;
-
-/// OpenCV's distortion coefficients, unused ones zero.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct Coefficients {
-    /// k1 … k6.
-    k: [f64; 6],
-    /// p1, p2.
-    p: [f64; 2],
-    /// s1 … s4 (thin prism).
-    s: [f64; 4],
-}
 
 /// A camera that can project points and invert its own projection.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,10 +24,7 @@ pub struct CameraModel {
     pub cx: f64,
     /// Principal point y, pixels.
     pub cy: f64,
-    coefficients: Coefficients,
-    /// Undistorted normalised radius up to which the distortion is a
-    /// one-to-one map (`f64::INFINITY` when it never folds).
-    max_radius: f64,
+    model: geometry::CameraModel,
     intrinsics: Intrinsics,
 }
 
@@ -79,35 +48,26 @@ impl CameraModel {
             });
         }
         let d = &intrinsics.distortion;
-        let get = |index: usize| d.get(index).copied().unwrap_or(0.0);
-        if d.len() > 12 && (get(12) != 0.0 || get(13) != 0.0) {
+        if d.len() > 12 && d[12..].iter().any(|value| *value != 0.0) {
             return Err(DatasetError::UnsupportedCamera {
                 reason: "tilted-sensor distortion (τx, τy) is not supported".into(),
             });
         }
-        let coefficients = Coefficients {
-            k: [get(0), get(1), get(4), get(5), get(6), get(7)],
-            p: [get(2), get(3)],
-            s: [get(8), get(9), get(10), get(11)],
-        };
         if d.iter().any(|value| !value.is_finite()) {
             return Err(DatasetError::UnsupportedCamera {
                 reason: "a distortion coefficient is not finite".into(),
             });
         }
-        let mut model = CameraModel {
+        Ok(CameraModel {
             width: intrinsics.image_width,
             height: intrinsics.image_height,
             fx,
             fy,
             cx,
             cy,
-            coefficients,
-            max_radius: f64::INFINITY,
+            model: geometry::CameraModel::new(fx, fy, cx, cy, d),
             intrinsics: intrinsics.clone(),
-        };
-        model.max_radius = model.monotonic_radius();
-        Ok(model)
+        })
     }
 
     /// The intrinsics this model was built from.
@@ -115,152 +75,50 @@ impl CameraModel {
         &self.intrinsics
     }
 
+    /// The shared projection model.
+    pub fn model(&self) -> &geometry::CameraModel {
+        &self.model
+    }
+
     /// True when every distortion coefficient is zero.
     pub fn is_pinhole(&self) -> bool {
-        self.coefficients == Coefficients::default()
+        self.model.is_pinhole()
     }
 
-    /// The undistorted normalised radius up to which projection is defined:
-    /// beyond it the distortion polynomial folds back and `project` answers
-    /// `None`.
+    /// The undistorted normalised radius up to which projection is defined.
     pub fn max_radius(&self) -> f64 {
-        self.max_radius
-    }
-
-    /// The smallest radius at which the radial map `r ↦ r·radial(r)` stops
-    /// increasing (or its denominator vanishes), scanned on a fine grid.
-    fn monotonic_radius(&self) -> f64 {
-        if self.is_pinhole() {
-            return f64::INFINITY;
-        }
-        let step = 1e-3;
-        let mut previous = 0.0;
-        let mut r = step;
-        while r <= RADIUS_SCAN_LIMIT {
-            let (numerator, denominator) = self.radial_parts(r * r);
-            if denominator <= 1e-9 {
-                return r - step;
-            }
-            // Tangential and thin-prism terms are small next to the radial
-            // term; the radial map alone decides where the model folds.
-            let rho = r * numerator / denominator;
-            if rho <= previous {
-                return r - step;
-            }
-            previous = rho;
-            r += step;
-        }
-        f64::INFINITY
-    }
-
-    fn radial_parts(&self, r2: f64) -> (f64, f64) {
-        let k = &self.coefficients.k;
-        let numerator = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]));
-        let denominator = 1.0 + r2 * (k[3] + r2 * (k[4] + r2 * k[5]));
-        (numerator, denominator)
+        self.model.max_radius()
     }
 
     /// Applies the distortion to undistorted normalised coordinates.
     pub fn distort(&self, point: Vector2<f64>) -> Vector2<f64> {
-        self.distort_with_jacobian(point).0
+        self.model.distort(point)
     }
 
     /// The distortion and its 2×2 Jacobian `∂(x'', y'')/∂(x, y)`.
     pub fn distort_with_jacobian(&self, point: Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
-        let (x, y) = (point.x, point.y);
-        let Coefficients { k, p, s } = self.coefficients;
-        let r2 = x * x + y * y;
-        let (numerator, denominator) = self.radial_parts(r2);
-        let d_numerator = k[0] + r2 * (2.0 * k[1] + 3.0 * r2 * k[2]);
-        let d_denominator = k[3] + r2 * (2.0 * k[4] + 3.0 * r2 * k[5]);
-        let radial = numerator / denominator;
-        // d radial / d r².
-        let d_radial =
-            (d_numerator * denominator - numerator * d_denominator) / (denominator * denominator);
-        let prism_x = s[0] + 2.0 * s[1] * r2;
-        let prism_y = s[2] + 2.0 * s[3] * r2;
-        let distorted = Vector2::new(
-            x * radial
-                + 2.0 * p[0] * x * y
-                + p[1] * (r2 + 2.0 * x * x)
-                + s[0] * r2
-                + s[1] * r2 * r2,
-            y * radial
-                + p[0] * (r2 + 2.0 * y * y)
-                + 2.0 * p[1] * x * y
-                + s[2] * r2
-                + s[3] * r2 * r2,
-        );
-        let jacobian = Matrix2::new(
-            radial + 2.0 * x * x * d_radial + 2.0 * p[0] * y + 6.0 * p[1] * x + 2.0 * x * prism_x,
-            2.0 * x * y * d_radial + 2.0 * p[0] * x + 2.0 * p[1] * y + 2.0 * y * prism_x,
-            2.0 * x * y * d_radial + 2.0 * p[0] * x + 2.0 * p[1] * y + 2.0 * x * prism_y,
-            radial + 2.0 * y * y * d_radial + 6.0 * p[0] * y + 2.0 * p[1] * x + 2.0 * y * prism_y,
-        );
-        (distorted, jacobian)
+        self.model.distort_with_jacobian(point)
     }
 
-    /// Inverts the distortion by Newton's method: the undistorted normalised
-    /// coordinates whose distortion is `distorted`, to a residual below
-    /// 1e-10 (normalised), or `None` when there is no such point inside the
-    /// one-to-one region of the model.
+    /// Inverts the distortion (see [`geometry::CameraModel::undistort`]).
     pub fn undistort(&self, distorted: Vector2<f64>) -> Option<Vector2<f64>> {
-        if self.is_pinhole() {
-            return Some(distorted);
-        }
-        let mut point = distorted;
-        let mut residual_norm = f64::INFINITY;
-        for _ in 0..60 {
-            let (value, jacobian) = self.distort_with_jacobian(point);
-            let residual = value - distorted;
-            residual_norm = residual.norm();
-            if residual_norm < 1e-15 {
-                break;
-            }
-            let step = jacobian.try_inverse()? * residual;
-            // Damp steps that would leave the one-to-one region.
-            let mut next = point - step;
-            let mut tries = 0;
-            while next.norm() >= self.max_radius && tries < 30 {
-                next = point - (point - next) * 0.5;
-                tries += 1;
-            }
-            point = next;
-            if step.norm() < 1e-16 {
-                let (value, _) = self.distort_with_jacobian(point);
-                residual_norm = (value - distorted).norm();
-                break;
-            }
-        }
-        (residual_norm < UNDISTORT_TOLERANCE && point.norm() < self.max_radius).then_some(point)
+        self.model.undistort(distorted)
     }
 
     /// Pixel of undistorted normalised coordinates (no range check).
     pub fn pixel_of_normalised(&self, point: Vector2<f64>) -> Point2<f64> {
-        let distorted = self.distort(point);
-        Point2::new(
-            self.fx * distorted.x + self.cx,
-            self.fy * distorted.y + self.cy,
-        )
+        self.model.pixel_from_normalised(point)
     }
 
     /// Projects a point given in the camera frame; `None` behind the camera
     /// or outside the one-to-one region of the distortion.
     pub fn project(&self, point: &Point3<f64>) -> Option<Point2<f64>> {
-        if point.z <= 0.0 {
-            return None;
-        }
-        let normalised = Vector2::new(point.x / point.z, point.y / point.z);
-        if normalised.norm() >= self.max_radius {
-            return None;
-        }
-        Some(self.pixel_of_normalised(normalised))
+        self.model.project(point)
     }
 
     /// Undistorted normalised coordinates of a pixel position.
     pub fn normalised_of_pixel(&self, pixel: Point2<f64>) -> Option<Vector2<f64>> {
-        let distorted = Vector2::new((pixel.x - self.cx) / self.fx, (pixel.y - self.cy) / self.fy);
-        self.undistort(distorted)
+        self.model.normalised_from_pixel(&pixel)
     }
 
     /// The viewing ray of a pixel position as `(x, y, 1)` in the camera frame.

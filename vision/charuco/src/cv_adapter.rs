@@ -32,7 +32,7 @@ pub fn camera_mats(camera: &CameraModel) -> Result<(Mat, Mat), CharucoError> {
         [0.0, 0.0, 1.0],
     ])
     .map_err(CharucoError::opencv("camera matrix"))?;
-    let distortion = Mat::from_slice(&camera.distortion)
+    let distortion = Mat::from_slice(&camera.distortion())
         .map_err(CharucoError::opencv("distortion"))?
         .try_clone()
         .map_err(CharucoError::opencv("distortion"))?;

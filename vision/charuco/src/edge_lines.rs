@@ -88,7 +88,10 @@ pub fn refine_corners(
     corners_px: &[Point2<f64>; 4],
     geometry: EdgeGeometry,
 ) -> Option<[Point2<f64>; 4]> {
-    let mut corners_normalised = corners_px.map(|corner| camera.normalised_from_pixel(&corner));
+    let mut corners_normalised = [Vector2::zeros(); 4];
+    for (slot, corner) in corners_normalised.iter_mut().zip(corners_px) {
+        *slot = camera.normalised_from_pixel(corner)?;
+    }
     for _ in 0..PASSES {
         let mut lines = Vec::with_capacity(4);
         for edge in 0..4 {
@@ -144,7 +147,9 @@ fn fit_edge(
         let outward = Vector2::new(tangent.y, -tangent.x);
         if let Some(offset) = crossing_offset(image, centre_px, outward, &geometry) {
             let edge_px = centre_px + outward * offset;
-            points.push(camera.normalised_from_pixel(&edge_px));
+            if let Some(point) = camera.normalised_from_pixel(&edge_px) {
+                points.push(point);
+            }
         }
     }
     let pixels_per_unit = camera.fx;

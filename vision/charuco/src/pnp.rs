@@ -82,33 +82,11 @@ pub fn solve_pose(
     camera: &CameraModel,
     params: &PoseSolverParams,
 ) -> Result<PoseEstimate, PoseRejection> {
-    if observations.len() < params.min_points {
-        return Err(PoseRejection::TooFewPoints {
-            found: observations.len(),
-            needed: params.min_points,
-        });
-    }
-    let points: Vec<Point3<f64>> = observations.iter().map(|o| o.point_in_target).collect();
-    let pixels: Vec<Point2<f64>> = observations.iter().map(|o| o.pixel).collect();
-    let planar = check_spread(&points)?;
-    let candidates = solve_pnp_candidates(&points, &pixels, camera, planar).map_err(|error| {
-        PoseRejection::Initialisation {
-            message: error.to_string(),
-        }
-    })?;
-    let mut solutions: Vec<(Pose, f64)> = candidates
-        .iter()
-        .filter_map(|start| refine(observations, camera, start))
-        .collect();
-    solutions.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let solutions = refined_solutions(observations, camera, params)?;
     let Some(&(best_pose, best_cost)) = solutions.first() else {
         return Err(PoseRejection::NotConverged);
     };
-    if let Some(&(_, other_cost)) = solutions
-        .iter()
-        .skip(1)
-        .find(|(pose, _)| pose.rotation.angle_to(&best_pose.rotation) > SAME_SOLUTION_RAD)
-    {
+    if let Some(&(_, other_cost)) = solutions.get(1) {
         let ratio = (other_cost / best_cost.max(1e-12)).sqrt();
         if ratio < AMBIGUITY_RATIO {
             return Err(PoseRejection::Ambiguous { ratio });
@@ -126,6 +104,24 @@ pub fn solve_pose_candidates(
     camera: &CameraModel,
     params: &PoseSolverParams,
 ) -> Result<Vec<(Pose, f64)>, PoseRejection> {
+    let solutions = refined_solutions(observations, camera, params)?;
+    if solutions.is_empty() {
+        return Err(PoseRejection::NotConverged);
+    }
+    let count = observations.len() as f64;
+    Ok(solutions
+        .into_iter()
+        .map(|(pose, cost)| (pose, (cost / count).sqrt()))
+        .collect())
+}
+
+/// IPPE (both planar solutions) or SQPnP starts, each refined by
+/// Levenberg–Marquardt: the distinct solutions with their Σ r², best first.
+fn refined_solutions(
+    observations: &[PointObservation],
+    camera: &CameraModel,
+    params: &PoseSolverParams,
+) -> Result<Vec<(Pose, f64)>, PoseRejection> {
     if observations.len() < params.min_points {
         return Err(PoseRejection::TooFewPoints {
             found: observations.len(),
@@ -135,12 +131,12 @@ pub fn solve_pose_candidates(
     let points: Vec<Point3<f64>> = observations.iter().map(|o| o.point_in_target).collect();
     let pixels: Vec<Point2<f64>> = observations.iter().map(|o| o.pixel).collect();
     let planar = check_spread(&points)?;
-    let candidates = solve_pnp_candidates(&points, &pixels, camera, planar).map_err(|error| {
+    let starts = solve_pnp_candidates(&points, &pixels, camera, planar).map_err(|error| {
         PoseRejection::Initialisation {
             message: error.to_string(),
         }
     })?;
-    let mut solutions: Vec<(Pose, f64)> = candidates
+    let mut solutions: Vec<(Pose, f64)> = starts
         .iter()
         .filter_map(|start| refine(observations, camera, start))
         .collect();
@@ -151,11 +147,8 @@ pub fn solve_pose_candidates(
             .iter()
             .all(|(kept, _)| kept.rotation.angle_to(&pose.rotation) > SAME_SOLUTION_RAD)
         {
-            distinct.push((pose, (cost / observations.len() as f64).sqrt()));
+            distinct.push((pose, cost));
         }
-    }
-    if distinct.is_empty() {
-        return Err(PoseRejection::NotConverged);
     }
     Ok(distinct)
 }

@@ -144,7 +144,7 @@ fn charuco_corners_match_plain_opencv_within_three_quarters_of_a_pixel() {
         [0.0, 0.0, 1.0],
     ])
     .expect("K");
-    let distortion = Mat::from_slice(&camera.distortion[..5])
+    let distortion = Mat::from_slice(&camera.distortion()[..5])
         .expect("D")
         .try_clone()
         .expect("D");

@@ -7,6 +7,8 @@
 //! Skips, visibly, when `../shared` is not there.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -27,17 +29,7 @@ const MAX_MEDIAN_ORIGIN_MM: f64 = 5.0;
 const MIN_FRAMES_PER_CAMERA: usize = 30;
 
 fn session_folder() -> Option<PathBuf> {
-    let folder = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/real/caliscope-charuco-4cam");
-    if folder.is_dir() {
-        Some(folder)
-    } else {
-        eprintln!(
-            "SKIPPED: {} not found (a fresh clone has no ../shared)",
-            folder.display()
-        );
-        None
-    }
+    common::shared_folder("data/real/caliscope-charuco-4cam")
 }
 
 /// One camera of caliscope's `camera_array.toml`.

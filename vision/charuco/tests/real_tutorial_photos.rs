@@ -3,6 +3,8 @@
 //! ChArUco corners against plain OpenCV 4.6 `interpolateCornersCharuco` with
 //! the camera matrix. Skips, visibly, when `../shared` is not there.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use charuco::{DetectorParams, RigDetector, TargetOutcome};
@@ -11,17 +13,7 @@ use opencv::core::{Mat, Point2f, Vector};
 use opencv::prelude::*;
 
 fn tutorial_folder() -> Option<PathBuf> {
-    let folder = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/real/opencv-aruco-tutorial-4.6.0");
-    if folder.is_dir() {
-        Some(folder)
-    } else {
-        eprintln!(
-            "SKIPPED: {} not found (a fresh clone has no ../shared)",
-            folder.display()
-        );
-        None
-    }
+    common::shared_folder("data/real/opencv-aruco-tutorial-4.6.0")
 }
 
 /// The tutorial board: 5×7 squares, DICT_6X6_250, 0.04 / 0.02 m.

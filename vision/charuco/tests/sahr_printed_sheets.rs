@@ -7,6 +7,8 @@
 //! there.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use charuco::{DetectorParams, ImageDetections, RigDetector, TargetOutcome};
@@ -18,17 +20,7 @@ const WIDTH: u32 = 496;
 const HEIGHT: u32 = 351;
 
 fn sheets_folder() -> Option<PathBuf> {
-    let folder = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/reference/sahr-board-layouts");
-    if folder.is_dir() {
-        Some(folder)
-    } else {
-        eprintln!(
-            "SKIPPED: {} not found (a fresh clone has no ../shared)",
-            folder.display()
-        );
-        None
-    }
+    common::shared_folder("data/reference/sahr-board-layouts")
 }
 
 /// A rig with one fake pinhole camera `sheet` matching the raster (fx = fy =

@@ -11,6 +11,7 @@
 //! - Poses are `parent_from_child`; covariance order (x, y, z, rot_x, rot_y,
 //!   rot_z), m² and rad² (see the `geometry` crate).
 
+mod band;
 mod dictionary;
 mod error;
 mod intrinsics;
@@ -18,6 +19,7 @@ mod records;
 mod rig_file;
 mod target;
 
+pub use band::{BandEntry, BandSpec, HsvRange, Peg, PegEntry};
 pub use dictionary::Dictionary;
 pub use error::RigError;
 pub use intrinsics::{DistortionModel, Intrinsics};

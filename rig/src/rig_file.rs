@@ -8,8 +8,8 @@ use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::{
-    CharucoLayout, CharucoSpec, Dictionary, Intrinsics, MarkerPlacement, RigError, TargetGeometry,
-    TargetSpec,
+    BandEntry, BandSpec, CharucoLayout, CharucoSpec, Dictionary, Intrinsics, MarkerPlacement,
+    RigError, TargetGeometry, TargetSpec,
 };
 
 /// The rig file as written: the serde image of `rig.toml`.
@@ -24,6 +24,9 @@ pub struct RigFile {
     /// Targets.
     #[serde(rename = "target", default)]
     pub targets: Vec<TargetEntry>,
+    /// The rubber band, when the rig has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<BandEntry>,
 }
 
 /// A `[[camera]]` table.
@@ -95,6 +98,8 @@ pub struct Rig {
     pub reference: String,
     pub cameras: Vec<CameraSpec>,
     pub targets: Vec<TargetSpec>,
+    /// The rubber band's `[band]`, validated.
+    pub band: Option<BandSpec>,
 }
 
 impl Rig {
@@ -161,12 +166,17 @@ impl Rig {
             ));
         }
         check_unique_marker_ids(&targets, path)?;
+        let band = match &file.band {
+            Some(entry) => Some(BandSpec::new(entry, &targets, &cameras, path)?),
+            None => None,
+        };
         Ok(Rig {
             path: path.to_path_buf(),
             reference: file.reference.clone(),
             file,
             cameras,
             targets,
+            band,
         })
     }
 

@@ -1,0 +1,202 @@
+//! The rubber band's `[band]` table (contract section 3): which board and
+//! camera, the band's size and colour, the pegs, and the optional target
+//! shape.
+
+use std::path::Path;
+
+use nalgebra::Point2;
+use serde::{Deserialize, Serialize};
+
+use crate::{CameraSpec, RigError, TargetSpec};
+
+/// OpenCV's hue range for 8-bit HSV images.
+const MAX_HUE: f64 = 180.0;
+/// Saturation and value range.
+const MAX_SATURATION_VALUE: f64 = 255.0;
+
+/// `[band]` as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BandEntry {
+    pub board: String,
+    pub camera: String,
+    /// Band centreline above the board surface, metres.
+    pub height: f64,
+    /// Band width, metres.
+    pub width: f64,
+    /// OpenCV HSV ranges `[[lo], [hi]]`, H in 0–180.
+    pub color_hsv: Vec<[[f64; 3]; 2]>,
+    pub pegs: Vec<PegEntry>,
+    /// Target shape: peg names in cyclic order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target: Option<Vec<String>>,
+}
+
+/// One peg as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PegEntry {
+    pub name: String,
+    /// Centre in the board frame's x–y plane, metres.
+    pub center: [f64; 2],
+    pub radius: f64,
+    pub height: f64,
+}
+
+/// A validated peg.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Peg {
+    pub name: String,
+    pub centre_in_board: Point2<f64>,
+    pub radius_m: f64,
+    pub height_m: f64,
+}
+
+/// An HSV range, OpenCV units (H 0–180, S and V 0–255).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HsvRange {
+    pub low: [f64; 3],
+    pub high: [f64; 3],
+}
+
+/// The validated `[band]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandSpec {
+    /// Index of the board target in the rig.
+    pub board: usize,
+    /// Index of the camera in the rig.
+    pub camera: usize,
+    pub height_m: f64,
+    pub width_m: f64,
+    pub colour: Vec<HsvRange>,
+    pub pegs: Vec<Peg>,
+    /// Indices into `pegs`, in cyclic order.
+    pub target: Option<Vec<usize>>,
+}
+
+impl BandSpec {
+    /// Validates `entry` against the rig's targets and cameras; `path` names
+    /// the rig file in errors.
+    pub fn new(
+        entry: &BandEntry,
+        targets: &[TargetSpec],
+        cameras: &[CameraSpec],
+        path: &Path,
+    ) -> Result<BandSpec, RigError> {
+        let invalid = |message: String| RigError::invalid(path, format!("[band]: {message}"));
+        let Some(board) = targets.iter().position(|t| t.name == entry.board) else {
+            return Err(invalid(format!(
+                "board {:?} is not a target of the rig",
+                entry.board
+            )));
+        };
+        let Some(camera) = cameras.iter().position(|c| c.name == entry.camera) else {
+            return Err(invalid(format!(
+                "camera {:?} is not a camera of the rig",
+                entry.camera
+            )));
+        };
+        if !(entry.height.is_finite() && entry.height >= 0.0) {
+            return Err(invalid(format!(
+                "height must be ≥ 0 metres, got {}",
+                entry.height
+            )));
+        }
+        if !(entry.width.is_finite() && entry.width > 0.0) {
+            return Err(invalid(format!(
+                "width must be > 0 metres, got {}",
+                entry.width
+            )));
+        }
+        if entry.color_hsv.is_empty() {
+            return Err(invalid(
+                "color_hsv needs at least one [[h, s, v], [h, s, v]] range".into(),
+            ));
+        }
+        let mut colour = Vec::new();
+        for (index, [low, high]) in entry.color_hsv.iter().enumerate() {
+            let limits = [MAX_HUE, MAX_SATURATION_VALUE, MAX_SATURATION_VALUE];
+            for channel in 0..3 {
+                let in_range =
+                    |value: f64| value.is_finite() && (0.0..=limits[channel]).contains(&value);
+                if !in_range(low[channel])
+                    || !in_range(high[channel])
+                    || low[channel] > high[channel]
+                {
+                    return Err(invalid(format!(
+                        "color_hsv range {index} is not low ≤ high within H 0–180, S and V 0–255: {low:?} … {high:?}"
+                    )));
+                }
+            }
+            colour.push(HsvRange {
+                low: *low,
+                high: *high,
+            });
+        }
+        let mut pegs: Vec<Peg> = Vec::new();
+        for peg in &entry.pegs {
+            if peg.name.is_empty() || pegs.iter().any(|p| p.name == peg.name) {
+                return Err(invalid(format!(
+                    "peg name {:?} is empty or used twice",
+                    peg.name
+                )));
+            }
+            let finite = peg.center.iter().all(|c| c.is_finite());
+            if !finite
+                || !(peg.radius > 0.0 && peg.radius.is_finite())
+                || !(peg.height > 0.0 && peg.height.is_finite())
+            {
+                return Err(invalid(format!(
+                    "peg {:?} needs a finite centre and a positive radius and height",
+                    peg.name
+                )));
+            }
+            pegs.push(Peg {
+                name: peg.name.clone(),
+                centre_in_board: Point2::new(peg.center[0], peg.center[1]),
+                radius_m: peg.radius,
+                height_m: peg.height,
+            });
+        }
+        for (index, a) in pegs.iter().enumerate() {
+            for b in &pegs[index + 1..] {
+                if (a.centre_in_board - b.centre_in_board).norm() < a.radius_m + b.radius_m {
+                    return Err(invalid(format!(
+                        "pegs {:?} and {:?} overlap",
+                        a.name, b.name
+                    )));
+                }
+            }
+        }
+        let target = match &entry.target {
+            None => None,
+            Some(names) => {
+                let mut indices = Vec::new();
+                for name in names {
+                    let Some(index) = pegs.iter().position(|p| &p.name == name) else {
+                        return Err(invalid(format!(
+                            "target names peg {name:?}, which is not in pegs"
+                        )));
+                    };
+                    if indices.contains(&index) {
+                        return Err(invalid(format!("target names peg {name:?} twice")));
+                    }
+                    indices.push(index);
+                }
+                if indices.is_empty() {
+                    return Err(invalid("target names no peg".into()));
+                }
+                Some(indices)
+            }
+        };
+        Ok(BandSpec {
+            board,
+            camera,
+            height_m: entry.height,
+            width_m: entry.width,
+            colour,
+            pegs,
+            target,
+        })
+    }
+}

@@ -141,11 +141,11 @@ impl BandSpec {
                     peg.name
                 )));
             }
-            let finite = peg.center.iter().all(|c| c.is_finite());
-            if !finite
-                || !(peg.radius > 0.0 && peg.radius.is_finite())
-                || !(peg.height > 0.0 && peg.height.is_finite())
-            {
+            let positive = |value: f64| value > 0.0 && value.is_finite();
+            let well_formed = peg.center.iter().all(|c| c.is_finite())
+                && positive(peg.radius)
+                && positive(peg.height);
+            if !well_formed {
                 return Err(invalid(format!(
                     "peg {:?} needs a finite centre and a positive radius and height",
                     peg.name

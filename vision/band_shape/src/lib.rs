@@ -1,0 +1,23 @@
+//! The rubber band of the benchmark's second task, on its board.
+//!
+//! This crate holds the band's geometry in the board frame: closed loops,
+//! the taut loop a band makes round pegs in a given cyclic order, which pegs
+//! a loop encloses and touches, and the shape error of a loop against the
+//! taut target loop. (The image side — segmentation and tracking — builds
+//! on it.)
+//!
+//! # Conventions
+//! - Points are in the board frame's x–y plane, metres (`*_in_board`).
+//! - A closed loop is an ordered polyline whose last point connects back to
+//!   the first; loops are counter-clockwise seen from +z of the board (the
+//!   camera's side for a `marker_square` board), i.e. positive signed area.
+
+mod closed_loop;
+mod pegs;
+mod shape_error;
+mod taut_loop;
+
+pub use closed_loop::ClosedLoop;
+pub use pegs::{pegs_inside, pegs_touched};
+pub use shape_error::{shape_error, ShapeError};
+pub use taut_loop::{taut_loop, TautLoopError};

@@ -3,8 +3,9 @@
 //! This crate holds the band's geometry in the board frame: closed loops,
 //! the taut loop a band makes round pegs in a given cyclic order, which pegs
 //! a loop encloses and touches, and the shape error of a loop against the
-//! taut target loop. (The image side — segmentation and tracking — builds
-//! on it.)
+//! taut target loop — and the image side: the band found by colour as a
+//! closed ring of pixels, its centreline mapped onto the plane of the band's
+//! own height.
 //!
 //! # Conventions
 //! - Points are in the board frame's x–y plane, metres (`*_in_board`).
@@ -13,11 +14,13 @@
 //!   camera's side for a `marker_square` board), i.e. positive signed area.
 
 mod closed_loop;
+mod extract;
 mod pegs;
 mod shape_error;
 mod taut_loop;
 
 pub use closed_loop::ClosedLoop;
+pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};
 pub use pegs::{pegs_inside, pegs_touched};
 pub use shape_error::{shape_error, ShapeError};
 pub use taut_loop::{taut_loop, TautLoopError};

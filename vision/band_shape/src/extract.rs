@@ -1,0 +1,290 @@
+//! The band in one image: colour segmentation, the closed ring of band
+//! pixels, and its centreline mapped onto the plane of the band's own height
+//! above the board.
+
+use geometry::{CameraModel, Pose};
+use nalgebra::{Matrix2, Point2, Point3, Vector3};
+use opencv::core::{Mat, Point, Scalar, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+use rig::BandSpec;
+
+use crate::ClosedLoop;
+
+/// Spacing of the reported centreline, metres (the contract allows 5 mm).
+const NODE_SPACING_M: f64 = 2e-3;
+/// Smallest ring worth calling a band, as a share of the image's pixels.
+const MIN_RING_AREA_SHARE: f64 = 1e-4;
+
+/// Failures of OpenCV calls (not of the band: those are [`BandOutcome::Lost`]).
+#[derive(Debug, thiserror::Error)]
+pub enum BandError {
+    #[error("OpenCV {operation} failed: {message}")]
+    OpenCv {
+        operation: &'static str,
+        message: String,
+    },
+}
+
+fn opencv(operation: &'static str) -> impl FnOnce(opencv::Error) -> BandError {
+    move |error| BandError::OpenCv {
+        operation,
+        message: error.message,
+    }
+}
+
+/// The band's closed centreline with a 2×2 covariance per node (m²).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BandEstimate {
+    pub centreline: ClosedLoop,
+    pub covariances: Vec<Matrix2<f64>>,
+}
+
+/// What one image says about the band.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BandOutcome {
+    Tracked(BandEstimate),
+    /// No closed band could be measured; never a guessed contour.
+    Lost {
+        reason: String,
+    },
+}
+
+/// Finds the band in a BGR image of the band camera, given the pose of the
+/// board in that camera (`board_from_camera`).
+pub fn extract_band(
+    image: &Mat,
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    band: &BandSpec,
+) -> Result<BandOutcome, BandError> {
+    let mask = colour_mask(image, band)?;
+    let mut contours: Vector<Vector<Point>> = Vector::new();
+    let mut hierarchy: Vector<opencv::core::Vec4i> = Vector::new();
+    imgproc::find_contours_with_hierarchy(
+        &mask,
+        &mut contours,
+        &mut hierarchy,
+        imgproc::RETR_CCOMP,
+        imgproc::CHAIN_APPROX_NONE,
+        Point::new(0, 0),
+    )
+    .map_err(opencv("findContours"))?;
+    // The band is a ring: an outer outline with a hole. Take the largest.
+    let mut best: Option<(f64, usize, usize)> = None;
+    for (index, links) in hierarchy.iter().enumerate() {
+        let (first_child, parent) = (links[2], links[3]);
+        if parent >= 0 || first_child < 0 {
+            continue;
+        }
+        let outer = contours.get(index).map_err(opencv("contour"))?;
+        let area = imgproc::contour_area(&outer, false).map_err(opencv("contourArea"))?;
+        // The largest hole of this outline.
+        let mut hole = first_child as usize;
+        let mut hole_area = 0.0;
+        let mut child = first_child;
+        while child >= 0 {
+            let inner = contours.get(child as usize).map_err(opencv("contour"))?;
+            let inner_area = imgproc::contour_area(&inner, false).map_err(opencv("contourArea"))?;
+            if inner_area > hole_area {
+                hole_area = inner_area;
+                hole = child as usize;
+            }
+            child = hierarchy.get(child as usize).map_err(opencv("hierarchy"))?[0];
+        }
+        if best.is_none_or(|(kept, _, _)| area > kept) {
+            best = Some((area, index, hole));
+        }
+    }
+    let image_pixels = f64::from(image.rows() * image.cols());
+    let Some((area, outer_index, hole_index)) =
+        best.filter(|(area, _, _)| *area > MIN_RING_AREA_SHARE * image_pixels)
+    else {
+        return Ok(BandOutcome::Lost {
+            reason: "no closed ring of band colour in view (hidden, broken or out of the image)"
+                .into(),
+        });
+    };
+    let _ = area;
+    let plane = |contour: Vector<Point>| -> Vec<Point2<f64>> {
+        contour
+            .iter()
+            .filter_map(|p| {
+                on_band_plane(
+                    camera,
+                    board_from_camera,
+                    band.height_m,
+                    Point2::new(f64::from(p.x), f64::from(p.y)),
+                )
+            })
+            .collect()
+    };
+    let outer =
+        ClosedLoop::counter_clockwise(plane(contours.get(outer_index).map_err(opencv("contour"))?));
+    let inner =
+        ClosedLoop::counter_clockwise(plane(contours.get(hole_index).map_err(opencv("contour"))?));
+    if outer.len() < 8 || inner.len() < 8 {
+        return Ok(BandOutcome::Lost {
+            reason: "band ring too small to measure".into(),
+        });
+    }
+    let footprint_m = pixel_footprint_m(camera, board_from_camera, band.height_m);
+    Ok(centreline_between(&outer, &inner, footprint_m))
+}
+
+/// Band-coloured pixels: the union of the rig's HSV ranges, closed by one
+/// pixel to mend single-pixel gaps.
+fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
+    let mut hsv = Mat::default();
+    imgproc::cvt_color(image, &mut hsv, imgproc::COLOR_BGR2HSV, 0).map_err(opencv("cvtColor"))?;
+    let mut mask = Mat::default();
+    for range in &band.colour {
+        let mut part = Mat::default();
+        opencv::core::in_range(
+            &hsv,
+            &Scalar::new(range.low[0], range.low[1], range.low[2], 0.0),
+            &Scalar::new(range.high[0], range.high[1], range.high[2], 0.0),
+            &mut part,
+        )
+        .map_err(opencv("inRange"))?;
+        if mask.empty() {
+            mask = part;
+        } else {
+            let mut union = Mat::default();
+            opencv::core::bitwise_or(&mask, &part, &mut union, &opencv::core::no_array())
+                .map_err(opencv("bitwise_or"))?;
+            mask = union;
+        }
+    }
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_RECT,
+        opencv::core::Size::new(3, 3),
+        Point::new(-1, -1),
+    )
+    .map_err(opencv("getStructuringElement"))?;
+    let mut closed = Mat::default();
+    imgproc::morphology_ex(
+        &mask,
+        &mut closed,
+        imgproc::MORPH_CLOSE,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_CONSTANT,
+        imgproc::morphology_default_border_value().map_err(opencv("border value"))?,
+    )
+    .map_err(opencv("morphologyEx"))?;
+    Ok(closed)
+}
+
+/// The point of the plane `z = height` (board frame) seen at `pixel`.
+fn on_band_plane(
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    height_m: f64,
+    pixel: Point2<f64>,
+) -> Option<Point2<f64>> {
+    let normalised = camera.normalised_from_pixel(&pixel)?;
+    let origin = board_from_camera.translation.vector;
+    let direction = board_from_camera.rotation * Vector3::new(normalised.x, normalised.y, 1.0);
+    if direction.z.abs() < 1e-9 {
+        return None;
+    }
+    let t = (height_m - origin.z) / direction.z;
+    (t > 0.0).then(|| {
+        let point = Point3::from(origin + direction * t);
+        Point2::new(point.x, point.y)
+    })
+}
+
+/// Size of one image pixel on the band plane near the board's centre, metres.
+fn pixel_footprint_m(camera: &CameraModel, board_from_camera: &Pose, height_m: f64) -> f64 {
+    let centre = board_from_camera.inverse() * Point3::new(0.0, 0.0, height_m);
+    let Some(pixel) = camera.project(&centre) else {
+        return 1e-3;
+    };
+    let here = on_band_plane(camera, board_from_camera, height_m, pixel);
+    let next = on_band_plane(
+        camera,
+        board_from_camera,
+        height_m,
+        pixel + nalgebra::Vector2::new(1.0, 0.0),
+    );
+    match (here, next) {
+        (Some(a), Some(b)) => (b - a).norm(),
+        _ => 1e-3,
+    }
+}
+
+/// The centreline midway between the ring's outer and inner outlines: the
+/// two outlines lie on the outermost and innermost band pixels, half a pixel
+/// inside the true edges on either side, so the midpoints are unbiased.
+fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) -> BandOutcome {
+    let outer = outer.densified(footprint_m.max(0.2e-3));
+    let inner_samples = inner.densified(footprint_m.max(0.2e-3));
+    let mut midpoints = Vec::with_capacity(outer.len());
+    for point in &outer.points_in_board {
+        let Some(nearest) = inner_samples.points_in_board.iter().min_by(|a, b| {
+            (*a - point)
+                .norm_squared()
+                .total_cmp(&(*b - point).norm_squared())
+        }) else {
+            continue;
+        };
+        midpoints.push(Point2::from((point.coords + nearest.coords) * 0.5));
+    }
+    let raw = ClosedLoop::counter_clockwise(midpoints);
+    let nodes = resample(&raw, NODE_SPACING_M);
+    if nodes.len() < 3 {
+        return BandOutcome::Lost {
+            reason: "band ring too small to measure".into(),
+        };
+    }
+    // Each node averages the raw midpoints within half a node spacing; its
+    // uncertainty is their scatter over their count, floored by the pixel
+    // quantisation of two edges (σ = footprint / √12 each, averaged).
+    let floor = footprint_m * footprint_m / 24.0;
+    let covariances = nodes
+        .points_in_board
+        .iter()
+        .map(|node| {
+            let near: Vec<f64> = raw
+                .points_in_board
+                .iter()
+                .map(|p| (p - node).norm())
+                .filter(|d| *d < NODE_SPACING_M)
+                .collect();
+            let scatter = near.iter().map(|d| d * d).sum::<f64>() / near.len().max(1) as f64;
+            let variance = (scatter / near.len().max(1) as f64).max(floor);
+            Matrix2::identity() * variance
+        })
+        .collect();
+    BandOutcome::Tracked(BandEstimate {
+        centreline: nodes,
+        covariances,
+    })
+}
+
+/// The loop resampled at equal arc-length steps of at most `spacing_m`.
+fn resample(loop_: &ClosedLoop, spacing_m: f64) -> ClosedLoop {
+    let length = loop_.length_m();
+    let count = (length / spacing_m).ceil().max(3.0) as usize;
+    let step = length / count as f64;
+    let mut points = Vec::with_capacity(count);
+    let mut target = 0.0;
+    let mut walked = 0.0;
+    for (a, b) in loop_.segments() {
+        let segment = (b - a).norm();
+        while target <= walked + segment && points.len() < count {
+            let t = if segment > 0.0 {
+                (target - walked) / segment
+            } else {
+                0.0
+            };
+            points.push(a + (b - a) * t);
+            target += step;
+        }
+        walked += segment;
+    }
+    ClosedLoop::counter_clockwise(points)
+}

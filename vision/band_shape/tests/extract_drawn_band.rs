@@ -1,0 +1,196 @@
+//! The band's centreline from an image of a red band drawn round four pegs,
+//! seen from 0.6 m above the board, against the truth it was drawn from.
+#![allow(clippy::unwrap_used)]
+
+use band_shape::{
+    extract_band, pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, ClosedLoop,
+};
+use geometry::{CameraModel, Pose};
+use nalgebra::{Point2, Point3, Rotation3, Translation3, UnitQuaternion};
+use opencv::core::{Mat, Point, Scalar, Vector, CV_8UC3};
+use opencv::imgproc;
+
+const HEIGHT_M: f64 = 0.010;
+const WIDTH_M: f64 = 0.004;
+
+fn band_spec(rig_pegs: &[(&str, f64, f64)]) -> rig::BandSpec {
+    rig::BandSpec {
+        board: 0,
+        camera: 0,
+        height_m: HEIGHT_M,
+        width_m: WIDTH_M,
+        colour: vec![
+            rig::HsvRange {
+                low: [0.0, 120.0, 70.0],
+                high: [10.0, 255.0, 255.0],
+            },
+            rig::HsvRange {
+                low: [170.0, 120.0, 70.0],
+                high: [180.0, 255.0, 255.0],
+            },
+        ],
+        pegs: rig_pegs
+            .iter()
+            .map(|(name, x, y)| rig::Peg {
+                name: name.to_string(),
+                centre_in_board: Point2::new(*x, *y),
+                radius_m: 0.005,
+                height_m: 0.03,
+            })
+            .collect(),
+        target: None,
+    }
+}
+
+/// A camera 0.6 m above the board, looking down, slightly turned.
+fn board_from_camera() -> Pose {
+    let looking_down = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+    ));
+    Pose::from_parts(
+        Translation3::new(0.01, -0.02, 0.6),
+        UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), 0.3)
+            * UnitQuaternion::from_rotation_matrix(&looking_down),
+    )
+}
+
+fn draw(truth: &ClosedLoop, camera: &CameraModel, board_from_camera: &Pose) -> Mat {
+    let mut image =
+        Mat::new_rows_cols_with_default(960, 1280, CV_8UC3, Scalar::new(150.0, 160.0, 165.0, 0.0))
+            .unwrap();
+    let camera_from_board = board_from_camera.inverse();
+    let scale = 16.0; // 4 bits of sub-pixel precision for OpenCV's drawing
+    let points: Vector<Point> = truth
+        .densified(0.5e-3)
+        .points_in_board
+        .iter()
+        .map(|p| {
+            let pixel = camera
+                .project(&(camera_from_board * Point3::new(p.x, p.y, HEIGHT_M)))
+                .unwrap();
+            Point::new(
+                (pixel.x * scale).round() as i32,
+                (pixel.y * scale).round() as i32,
+            )
+        })
+        .collect();
+    let distance = (camera_from_board * Point3::new(0.0, 0.0, HEIGHT_M))
+        .coords
+        .norm();
+    let thickness_px = (WIDTH_M * camera.fx / distance).round() as i32;
+    let mut polylines: Vector<Vector<Point>> = Vector::new();
+    polylines.push(points);
+    imgproc::polylines(
+        &mut image,
+        &polylines,
+        true,
+        Scalar::new(30.0, 30.0, 200.0, 0.0),
+        thickness_px,
+        imgproc::LINE_AA,
+        4,
+    )
+    .unwrap();
+    let mut blurred = Mat::default();
+    imgproc::gaussian_blur(
+        &image,
+        &mut blurred,
+        opencv::core::Size::new(3, 3),
+        0.8,
+        0.0,
+        opencv::core::BORDER_DEFAULT,
+    )
+    .unwrap();
+    blurred
+}
+
+#[test]
+fn centreline_of_a_drawn_band_lies_within_a_quarter_millimetre_of_the_truth() {
+    let pegs = [
+        ("A", 0.08, 0.08),
+        ("B", -0.08, 0.08),
+        ("C", -0.08, -0.08),
+        ("D", 0.08, -0.08),
+        ("E", 0.0, 0.0),
+    ];
+    let spec = band_spec(&pegs);
+    let order: Vec<(Point2<f64>, f64)> = spec.pegs[..4]
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect();
+    let truth = taut_loop(&order, WIDTH_M).unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let image = draw(&truth, &camera, &pose);
+
+    let BandOutcome::Tracked(estimate) = extract_band(&image, &camera, &pose, &spec).unwrap()
+    else {
+        panic!("band lost");
+    };
+    let nodes = &estimate.centreline;
+    let spacing = nodes
+        .segments()
+        .map(|(a, b)| (b - a).norm())
+        .fold(0.0, f64::max);
+    assert!(spacing <= 5e-3, "node spacing {spacing}");
+    assert!(nodes.signed_area_m2() > 0.0, "counter-clockwise");
+    let errors: Vec<f64> = nodes
+        .points_in_board
+        .iter()
+        .map(|p| truth.distance_to(p))
+        .collect();
+    let mean_mm = 1e3 * errors.iter().sum::<f64>() / errors.len() as f64;
+    let error = shape_error(nodes, &truth).unwrap();
+    eprintln!(
+        "{} nodes, mean node error {mean_mm:.3} mm, {error:?}",
+        nodes.len()
+    );
+    assert!(mean_mm < 0.25, "mean node error {mean_mm:.3} mm");
+    assert!(error.hausdorff_mm < 1.5 && error.iou > 0.98, "{error:?}");
+    let within: usize = errors
+        .iter()
+        .zip(&estimate.covariances)
+        .filter(|(e, c)| **e <= 2.0 * c[(0, 0)].sqrt())
+        .count();
+    let share = within as f64 / errors.len() as f64;
+    eprintln!("{:.0} % of nodes within 2σ", 100.0 * share);
+    assert!(share >= 0.9, "{share}");
+
+    let mut inside = pegs_inside(nodes, &spec.pegs);
+    inside.sort();
+    assert_eq!(inside, vec!["A", "B", "C", "D", "E"]);
+    let touched = pegs_touched(nodes, &spec.pegs, WIDTH_M, 1e-3);
+    assert_eq!(touched.len(), 4, "{touched:?}");
+    assert!(!touched.contains(&"E".to_string()));
+}
+
+#[test]
+fn a_band_cut_by_a_tool_is_reported_lost_not_guessed() {
+    let pegs = [
+        ("A", 0.08, 0.08),
+        ("B", -0.08, 0.08),
+        ("C", -0.08, -0.08),
+        ("D", 0.08, -0.08),
+    ];
+    let spec = band_spec(&pegs);
+    let order: Vec<(Point2<f64>, f64)> = spec
+        .pegs
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect();
+    let truth = taut_loop(&order, WIDTH_M).unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let mut image = draw(&truth, &camera, &pose);
+    // A tool across one side of the band.
+    imgproc::rectangle(
+        &mut image,
+        opencv::core::Rect::new(0, 0, 1280, 470),
+        Scalar::new(60.0, 60.0, 60.0, 0.0),
+        -1,
+        imgproc::LINE_8,
+        0,
+    )
+    .unwrap();
+    let outcome = extract_band(&image, &camera, &pose, &spec).unwrap();
+    assert!(matches!(outcome, BandOutcome::Lost { .. }), "{outcome:?}");
+}

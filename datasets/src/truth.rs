@@ -117,6 +117,7 @@ mod tests {
             record: FrameRecord {
                 frame: 3,
                 stamp: 3.0,
+                band: None,
                 poses: vec![truth_record(
                     "table",
                     "robot_right",

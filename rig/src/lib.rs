@@ -23,7 +23,7 @@ pub use band::{BandEntry, BandSpec, HsvRange, Peg, PegEntry};
 pub use dictionary::Dictionary;
 pub use error::RigError;
 pub use intrinsics::{DistortionModel, Intrinsics};
-pub use records::{FrameRecord, PoseRecord};
+pub use records::{BandRecord, FrameRecord, PoseRecord, ShapeErrorRecord};
 pub use rig_file::{CameraEntry, CameraSpec, MarkerEntry, Rig, RigFile, TargetEntry};
 pub use target::{
     square_placements, CharucoLayout, CharucoSpec, MarkerModel, MarkerPlacement, TargetGeometry,

@@ -13,6 +13,42 @@ pub struct FrameRecord {
     pub stamp: f64,
     /// Every pose seen in this frame; an unseen target is absent.
     pub poses: Vec<PoseRecord>,
+    /// The rubber band, when the rig has a `[band]` (contract section 3).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<BandRecord>,
+}
+
+/// The band in one frame (contract section 3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BandRecord {
+    pub board: String,
+    pub camera: String,
+    /// `tracked` or `lost` (then no points).
+    pub status: String,
+    /// Closed centreline, counter-clockwise seen from the camera, metres in
+    /// the board frame's x–y plane.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<[f64; 2]>,
+    /// Per point `[xx, xy, yy]`, m².
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub covariance: Vec<[f64; 3]>,
+    #[serde(default)]
+    pub pegs_inside: Vec<String>,
+    #[serde(default)]
+    pub pegs_touched: Vec<String>,
+    /// Only when the rig names a target shape.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_reached: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape_error: Option<ShapeErrorRecord>,
+}
+
+/// The band's error against the taut target loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShapeErrorRecord {
+    pub mean_mm: f64,
+    pub hausdorff_mm: f64,
+    pub iou: f64,
 }
 
 /// One `parent_from_child` pose with covariance.
@@ -101,6 +137,7 @@ mod tests {
             frame: 0,
             stamp: 0.0,
             poses: vec![record],
+            band: None,
         })
         .expect("serialises");
         let back: FrameRecord = serde_json::from_str(&line).expect("parses");

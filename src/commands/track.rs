@@ -65,12 +65,6 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
             );
         }
     }
-    if rig.band.is_some() {
-        eprintln!(
-            "warning: {} has a [band]; band tracking is not built yet, frames carry no band member",
-            args.rig.display()
-        );
-    }
     let mut inputs = open_inputs(&args.inputs, args.fps)?;
     let mut tracker = RigTracker::new(rig, DetectorParams::default())?;
     let mut writer: Box<dyn Write> = match &args.out {

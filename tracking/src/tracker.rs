@@ -195,7 +195,18 @@ impl RigTracker {
         }
         self.learn_relations(&views);
         self.place_unplaced_cameras(&mut views, &mut warnings);
-        let record = self.compose_record(frame, stamp_secs, &views, &mut warnings);
+        let mut record = self.compose_record(frame, stamp_secs, &views, &mut warnings);
+        if let Some(band) = &self.rig.band {
+            let band_camera = &self.rig.cameras[band.camera].name;
+            record.band = Some(crate::band::band_record(
+                &self.rig,
+                band,
+                &views,
+                images,
+                self.detector(band_camera).map(|detector| detector.camera()),
+                &mut warnings,
+            ));
+        }
         TrackedFrame {
             record,
             views,
@@ -322,6 +333,7 @@ impl RigTracker {
             frame,
             stamp: stamp_secs,
             poses,
+            band: None,
         }
     }
 }

@@ -738,6 +738,7 @@ impl SahrRenderer {
                 frame: setup.frame,
                 stamp: setup.frame as f64,
                 poses,
+                band: None,
             },
             visibility,
         }

@@ -1,0 +1,151 @@
+//! The rubber band in a frame: found in the band camera's image, on the board
+//! that camera sees, and described as the contract's `band` member.
+
+use band_shape::{
+    extract_band, pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, ClosedLoop,
+};
+use charuco::TargetOutcome;
+use opencv::core::Mat;
+use rig::{BandRecord, BandSpec, Rig, ShapeErrorRecord};
+
+use crate::tracker::{CameraView, FrameWarning};
+
+/// A peg counts as touched when the band's centreline passes within its
+/// radius plus half the band's width plus this much, metres.
+pub const TOUCH_TOLERANCE_M: f64 = 1e-3;
+/// The target shape counts as reached when the band touches exactly the
+/// target's pegs in the target's cyclic order and stays this close to the
+/// taut target loop everywhere (Hausdorff), millimetres.
+pub const TARGET_HAUSDORFF_MM: f64 = 3.0;
+
+/// The band member of one frame.
+pub(crate) fn band_record(
+    rig: &Rig,
+    band: &BandSpec,
+    views: &[CameraView],
+    images: &[(String, &Mat)],
+    camera_model: Option<&geometry::CameraModel>,
+    warnings: &mut Vec<FrameWarning>,
+) -> BandRecord {
+    let camera = rig.cameras[band.camera].name.clone();
+    let board = rig.targets[band.board].name.clone();
+    let lost = |reason: String, warnings: &mut Vec<FrameWarning>| {
+        warnings.push(FrameWarning {
+            camera: Some(camera.clone()),
+            target: Some("band".into()),
+            message: format!("band lost: {reason}"),
+        });
+        BandRecord {
+            board: board.clone(),
+            camera: camera.clone(),
+            status: "lost".into(),
+            points: Vec::new(),
+            covariance: Vec::new(),
+            pegs_inside: Vec::new(),
+            pegs_touched: Vec::new(),
+            target_reached: None,
+            shape_error: None,
+        }
+    };
+    let (Some((_, image)), Some(view), Some(camera_model)) = (
+        images.iter().find(|(name, _)| *name == camera),
+        views.iter().find(|view| view.camera == camera),
+        camera_model,
+    ) else {
+        return lost("no image from the band camera".into(), warnings);
+    };
+    let TargetOutcome::Pose(board_estimate) = &view.detections.targets[band.board].outcome else {
+        return lost(format!("the band camera does not see {board:?}"), warnings);
+    };
+    let board_from_camera = board_estimate.camera_from_target.pose.inverse();
+    let estimate = match extract_band(image, camera_model, &board_from_camera, band) {
+        Ok(BandOutcome::Tracked(estimate)) => estimate,
+        Ok(BandOutcome::Lost { reason }) => return lost(reason, warnings),
+        Err(error) => return lost(error.to_string(), warnings),
+    };
+    let centreline = &estimate.centreline;
+    let touched = pegs_touched(centreline, &band.pegs, band.width_m, TOUCH_TOLERANCE_M);
+    let (target_reached, shape) = match &band.target {
+        Some(target) => target_comparison(band, target, centreline, &touched),
+        None => (None, None),
+    };
+    BandRecord {
+        board,
+        camera,
+        status: "tracked".into(),
+        points: centreline
+            .points_in_board
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect(),
+        covariance: estimate
+            .covariances
+            .iter()
+            .map(|c| [c[(0, 0)], c[(0, 1)], c[(1, 1)]])
+            .collect(),
+        pegs_inside: pegs_inside(centreline, &band.pegs),
+        pegs_touched: touched,
+        target_reached,
+        shape_error: shape,
+    }
+}
+
+fn target_comparison(
+    band: &BandSpec,
+    target: &[usize],
+    centreline: &ClosedLoop,
+    touched: &[String],
+) -> (Option<bool>, Option<ShapeErrorRecord>) {
+    let circles: Vec<_> = target
+        .iter()
+        .map(|&index| (band.pegs[index].centre_in_board, band.pegs[index].radius_m))
+        .collect();
+    let Ok(target_loop) = taut_loop(&circles, band.width_m) else {
+        return (Some(false), None);
+    };
+    let Some(error) = shape_error(centreline, &target_loop) else {
+        return (Some(false), None);
+    };
+    let target_names: Vec<String> = target
+        .iter()
+        .map(|&index| band.pegs[index].name.clone())
+        .collect();
+    let reached = same_cycle(touched, &target_names) && error.hausdorff_mm <= TARGET_HAUSDORFF_MM;
+    (
+        Some(reached),
+        Some(ShapeErrorRecord {
+            mean_mm: error.mean_mm,
+            hausdorff_mm: error.hausdorff_mm,
+            iou: error.iou,
+        }),
+    )
+}
+
+/// True when `a` is `b` up to where the cycle starts and its direction.
+fn same_cycle(a: &[String], b: &[String]) -> bool {
+    if a.len() != b.len() {
+        return false;
+    }
+    if a.is_empty() {
+        return true;
+    }
+    let n = a.len();
+    (0..n).any(|shift| {
+        (0..n).all(|k| a[(k + shift) % n] == b[k]) || (0..n).all(|k| a[(shift + n - k) % n] == b[k])
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cycles_match_whatever_their_start_and_direction() {
+        let names = |s: &[&str]| s.iter().map(|x| x.to_string()).collect::<Vec<_>>();
+        let target = names(&["A", "B", "C", "D"]);
+        assert!(same_cycle(&names(&["C", "D", "A", "B"]), &target));
+        assert!(same_cycle(&names(&["D", "C", "B", "A"]), &target));
+        assert!(!same_cycle(&names(&["A", "C", "B", "D"]), &target));
+        assert!(!same_cycle(&names(&["A", "B", "C"]), &target));
+    }
+}

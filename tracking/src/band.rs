@@ -2,7 +2,7 @@
 //! that camera sees, and described as the contract's `band` member.
 
 use band_shape::{
-    extract_band, pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, ClosedLoop,
+    pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, BandTracker, ClosedLoop,
 };
 use charuco::TargetOutcome;
 use opencv::core::Mat;
@@ -18,8 +18,10 @@ pub const TOUCH_TOLERANCE_M: f64 = 1e-3;
 /// taut target loop everywhere (Hausdorff), millimetres.
 pub const TARGET_HAUSDORFF_MM: f64 = 3.0;
 
-/// The band member of one frame.
+/// The band member of one frame; `tracker` carries the band's shape from
+/// frame to frame.
 pub(crate) fn band_record(
+    tracker: &mut BandTracker,
     rig: &Rig,
     band: &BandSpec,
     views: &[CameraView],
@@ -58,7 +60,7 @@ pub(crate) fn band_record(
         return lost(format!("the band camera does not see {board:?}"), warnings);
     };
     let board_from_camera = board_estimate.camera_from_target.pose.inverse();
-    let estimate = match extract_band(image, camera_model, &board_from_camera, band) {
+    let estimate = match tracker.update(image, camera_model, &board_from_camera, band) {
         Ok(BandOutcome::Tracked(estimate)) => estimate,
         Ok(BandOutcome::Lost { reason }) => return lost(reason, warnings),
         Err(error) => return lost(error.to_string(), warnings),

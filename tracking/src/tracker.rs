@@ -72,6 +72,7 @@ pub struct RigTracker {
     detectors: Vec<(String, RigDetector)>,
     reference_index: usize,
     relations: CameraRelations,
+    band: band_shape::BandTracker,
 }
 
 impl RigTracker {
@@ -98,6 +99,7 @@ impl RigTracker {
             detectors,
             reference_index,
             relations: CameraRelations::default(),
+            band: band_shape::BandTracker::default(),
         })
     }
 
@@ -198,12 +200,18 @@ impl RigTracker {
         let mut record = self.compose_record(frame, stamp_secs, &views, &mut warnings);
         if let Some(band) = &self.rig.band {
             let band_camera = &self.rig.cameras[band.camera].name;
+            let camera_model = self
+                .detectors
+                .iter()
+                .find(|(name, _)| name == band_camera)
+                .map(|(_, detector)| detector.camera());
             record.band = Some(crate::band::band_record(
+                &mut self.band,
                 &self.rig,
                 band,
                 &views,
                 images,
-                self.detector(band_camera).map(|detector| detector.camera()),
+                camera_model,
                 &mut warnings,
             ));
         }

@@ -12,7 +12,7 @@ use rig::BandSpec;
 use crate::ClosedLoop;
 
 /// Spacing of the reported centreline, metres (the contract allows 5 mm).
-const NODE_SPACING_M: f64 = 2e-3;
+pub(crate) const NODE_SPACING_M: f64 = 2e-3;
 /// Smallest ring worth calling a band, as a share of the image's pixels.
 const MIN_RING_AREA_SHARE: f64 = 1e-4;
 
@@ -26,7 +26,7 @@ pub enum BandError {
     },
 }
 
-fn opencv(operation: &'static str) -> impl FnOnce(opencv::Error) -> BandError {
+pub(crate) fn opencv(operation: &'static str) -> impl FnOnce(opencv::Error) -> BandError {
     move |error| BandError::OpenCv {
         operation,
         message: error.message,
@@ -134,7 +134,7 @@ pub fn extract_band(
 
 /// Band-coloured pixels: the union of the rig's HSV ranges, closed by one
 /// pixel to mend single-pixel gaps.
-fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
+pub(crate) fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
     let mut hsv = Mat::default();
     imgproc::cvt_color(image, &mut hsv, imgproc::COLOR_BGR2HSV, 0).map_err(opencv("cvtColor"))?;
     let mut mask = Mat::default();
@@ -178,7 +178,7 @@ fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
 }
 
 /// The point of the plane `z = height` (board frame) seen at `pixel`.
-fn on_band_plane(
+pub(crate) fn on_band_plane(
     camera: &CameraModel,
     board_from_camera: &Pose,
     height_m: f64,
@@ -198,7 +198,11 @@ fn on_band_plane(
 }
 
 /// Size of one image pixel on the band plane near the board's centre, metres.
-fn pixel_footprint_m(camera: &CameraModel, board_from_camera: &Pose, height_m: f64) -> f64 {
+pub(crate) fn pixel_footprint_m(
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    height_m: f64,
+) -> f64 {
     let centre = board_from_camera.inverse() * Point3::new(0.0, 0.0, height_m);
     let Some(pixel) = camera.project(&centre) else {
         return 1e-3;
@@ -266,7 +270,7 @@ fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) 
 }
 
 /// The loop resampled at equal arc-length steps of at most `spacing_m`.
-fn resample(loop_: &ClosedLoop, spacing_m: f64) -> ClosedLoop {
+pub(crate) fn resample(loop_: &ClosedLoop, spacing_m: f64) -> ClosedLoop {
     let length = loop_.length_m();
     let count = (length / spacing_m).ceil().max(3.0) as usize;
     let step = length / count as f64;

@@ -18,9 +18,11 @@ mod extract;
 mod pegs;
 mod shape_error;
 mod taut_loop;
+mod tracker;
 
 pub use closed_loop::ClosedLoop;
 pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};
 pub use pegs::{pegs_inside, pegs_touched};
 pub use shape_error::{shape_error, ShapeError};
 pub use taut_loop::{taut_loop, TautLoopError};
+pub use tracker::BandTracker;

@@ -194,3 +194,98 @@ fn a_band_cut_by_a_tool_is_reported_lost_not_guessed() {
     let outcome = extract_band(&image, &camera, &pose, &spec).unwrap();
     assert!(matches!(outcome, BandOutcome::Lost { .. }), "{outcome:?}");
 }
+
+#[test]
+fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
+    let pegs = [
+        ("A", 0.08, 0.08),
+        ("B", -0.08, 0.08),
+        ("C", -0.08, -0.08),
+        ("D", 0.08, -0.08),
+    ];
+    let spec = band_spec(&pegs);
+    let order: Vec<(Point2<f64>, f64)> = spec
+        .pegs
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect();
+    let truth = taut_loop(&order, WIDTH_M).unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let clean = draw(&truth, &camera, &pose);
+    let with_tool = |rect: opencv::core::Rect| {
+        let mut image = clean.clone();
+        imgproc::rectangle(
+            &mut image,
+            rect,
+            Scalar::new(70.0, 70.0, 75.0, 0.0),
+            -1,
+            imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+        image
+    };
+    let mut tracker = band_shape::BandTracker::default();
+    assert!(matches!(
+        tracker.update(&clean, &camera, &pose, &spec).unwrap(),
+        BandOutcome::Tracked(_)
+    ));
+
+    // A tweezer across one side: about a tenth of the band hidden.
+    let occluded = with_tool(opencv::core::Rect::new(560, 0, 60, 960));
+    let BandOutcome::Tracked(estimate) = tracker.update(&occluded, &camera, &pose, &spec).unwrap()
+    else {
+        panic!("a tenth hidden must still be tracked");
+    };
+    let nodes = &estimate.centreline;
+    let error = shape_error(nodes, &truth).unwrap();
+    let errors: Vec<f64> = nodes
+        .points_in_board
+        .iter()
+        .map(|p| truth.distance_to(p))
+        .collect();
+    let within = errors
+        .iter()
+        .zip(&estimate.covariances)
+        .filter(|(e, c)| **e <= 2.0 * c[(0, 0)].sqrt())
+        .count() as f64
+        / errors.len() as f64;
+    let largest_sigma = estimate
+        .covariances
+        .iter()
+        .map(|c| c[(0, 0)].sqrt())
+        .fold(0.0, f64::max);
+    let smallest_sigma = estimate
+        .covariances
+        .iter()
+        .map(|c| c[(0, 0)].sqrt())
+        .fold(f64::MAX, f64::min);
+    eprintln!(
+        "occluded: {error:?}, {:.0} % within 2σ, σ {:.3}–{:.3} mm",
+        100.0 * within,
+        1e3 * smallest_sigma,
+        1e3 * largest_sigma
+    );
+    assert!(
+        error.hausdorff_mm < 3.0 && error.mean_mm < 0.5 && error.iou > 0.98,
+        "{error:?}"
+    );
+    assert!(within >= 0.9);
+    assert!(
+        largest_sigma > 3.0 * smallest_sigma,
+        "hidden nodes are more uncertain"
+    );
+
+    // Most of the band hidden: lost, not guessed.
+    let hidden = with_tool(opencv::core::Rect::new(0, 0, 1280, 500));
+    assert!(matches!(
+        tracker.update(&hidden, &camera, &pose, &spec).unwrap(),
+        BandOutcome::Lost { .. }
+    ));
+    // Back in view: found again.
+    let BandOutcome::Tracked(again) = tracker.update(&clean, &camera, &pose, &spec).unwrap() else {
+        panic!("recovers when the band reappears");
+    };
+    assert!(shape_error(&again.centreline, &truth).unwrap().mean_mm < 0.3);
+}

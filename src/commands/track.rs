@@ -171,8 +171,22 @@ fn write_annotations(
         ) else {
             continue;
         };
-        let canvas =
+        let mut canvas =
             tracking::annotate_image(image, tracker.rig(), detector.camera(), &view.detections)?;
+        if let Some(band) = tracked
+            .record
+            .band
+            .as_ref()
+            .filter(|band| band.camera == view.camera)
+        {
+            tracking::annotate_band(
+                &mut canvas,
+                tracker.rig(),
+                detector.camera(),
+                &view.detections,
+                band,
+            )?;
+        }
         let path = folder.join(&view.camera).join(format!("{frame:06}.jpg"));
         let written = opencv::imgcodecs::imwrite(
             &path.to_string_lossy(),

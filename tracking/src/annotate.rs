@@ -126,3 +126,110 @@ pub fn annotate_image(
     }
     Ok(canvas)
 }
+
+const BAND: (f64, f64, f64) = (255.0, 255.0, 0.0);
+const PEG_TOUCHED: (f64, f64, f64) = (0.0, 255.0, 0.0);
+const PEG_INSIDE: (f64, f64, f64) = (0.0, 200.0, 255.0);
+const PEG_FREE: (f64, f64, f64) = (128.0, 128.0, 128.0);
+
+/// Draws the band of a frame onto `canvas` (the band camera's annotated
+/// image): the centreline, a 2σ circle every few nodes, and every peg —
+/// green when touched, orange when only inside, gray otherwise.
+pub fn annotate_band(
+    canvas: &mut Mat,
+    rig: &Rig,
+    camera: &CameraModel,
+    detections: &ImageDetections,
+    band: &rig::BandRecord,
+) -> opencv::Result<()> {
+    let Some(spec) = &rig.band else { return Ok(()) };
+    let TargetOutcome::Pose(board) = &detections.targets[spec.board].outcome else {
+        return Ok(());
+    };
+    let camera_from_board = board.camera_from_target.pose;
+    let project =
+        |x: f64, y: f64, z: f64| camera.project(&(camera_from_board * Point3::new(x, y, z)));
+    let label = format!("band: {}", band.status);
+    imgproc::put_text(
+        canvas,
+        &label,
+        Point::new(20, 40),
+        imgproc::FONT_HERSHEY_SIMPLEX,
+        0.9,
+        colour(BAND),
+        2,
+        imgproc::LINE_AA,
+        false,
+    )?;
+    let points: Vec<Point> = band
+        .points
+        .iter()
+        .filter_map(|p| project(p[0], p[1], spec.height_m).map(pixel))
+        .collect();
+    for k in 0..points.len() {
+        imgproc::line(
+            canvas,
+            points[k],
+            points[(k + 1) % points.len()],
+            colour(BAND),
+            1,
+            imgproc::LINE_AA,
+            0,
+        )?;
+    }
+    for (point, covariance) in band.points.iter().zip(&band.covariance).step_by(10) {
+        let sigma = covariance[0].max(covariance[2]).sqrt();
+        if let (Some(centre), Some(edge)) = (
+            project(point[0], point[1], spec.height_m),
+            project(point[0] + 2.0 * sigma, point[1], spec.height_m),
+        ) {
+            let radius = (edge - centre).norm().round().max(1.0) as i32;
+            imgproc::circle(
+                canvas,
+                pixel(centre),
+                radius,
+                colour(BAND),
+                1,
+                imgproc::LINE_AA,
+                0,
+            )?;
+        }
+    }
+    for peg in &spec.pegs {
+        let state = if band.pegs_touched.contains(&peg.name) {
+            PEG_TOUCHED
+        } else if band.pegs_inside.contains(&peg.name) {
+            PEG_INSIDE
+        } else {
+            PEG_FREE
+        };
+        let (x, y) = (peg.centre_in_board.x, peg.centre_in_board.y);
+        if let (Some(centre), Some(edge)) = (
+            project(x, y, peg.height_m),
+            project(x + peg.radius_m, y, peg.height_m),
+        ) {
+            let radius = (edge - centre).norm().round().max(2.0) as i32;
+            imgproc::circle(
+                canvas,
+                pixel(centre),
+                radius,
+                colour(state),
+                2,
+                imgproc::LINE_AA,
+                0,
+            )?;
+            imgproc::put_text(
+                canvas,
+                &peg.name,
+                pixel(centre),
+                imgproc::FONT_HERSHEY_SIMPLEX,
+                0.5,
+                colour(state),
+                1,
+                imgproc::LINE_AA,
+                false,
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -13,7 +13,7 @@ mod band;
 mod camera_relations;
 mod tracker;
 
-pub use annotate::annotate_image;
+pub use annotate::{annotate_band, annotate_image};
 pub use band::{TARGET_HAUSDORFF_MM, TOUCH_TOLERANCE_M};
 pub use camera_relations::CameraRelations;
 pub use tracker::{CameraView, FrameWarning, RigTracker, TrackedFrame, TrackerError};

@@ -170,6 +170,14 @@ fn draw_scene(rig: &rig::Rig, camera: &CameraModel, band_pegs: &[usize]) -> Mat 
 }
 
 fn tracked_band(band_pegs: &[usize]) -> (rig::BandRecord, band_shape::ClosedLoop) {
+    let (band, truth, _) = tracked_band_and_annotation(band_pegs);
+    (band, truth)
+}
+
+/// Also returns how many pixels the band annotation changed.
+fn tracked_band_and_annotation(
+    band_pegs: &[usize],
+) -> (rig::BandRecord, band_shape::ClosedLoop, i32) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("top.yaml"), INTRINSICS).unwrap();
     std::fs::write(dir.path().join("rig.toml"), RIG).unwrap();
@@ -187,7 +195,27 @@ fn tracked_band(band_pegs: &[usize]) -> (rig::BandRecord, band_shape::ClosedLoop
     for warning in &tracked.warnings {
         eprintln!("{warning}");
     }
-    (tracked.record.band.expect("band member"), truth)
+    let band_record = tracked.record.band.clone().expect("band member");
+    let view = &tracked.views[0];
+    let detector = tracker.detector("top").unwrap();
+    let plain =
+        tracking::annotate_image(&image, tracker.rig(), detector.camera(), &view.detections)
+            .unwrap();
+    let mut with_band = plain.clone();
+    tracking::annotate_band(
+        &mut with_band,
+        tracker.rig(),
+        detector.camera(),
+        &view.detections,
+        &band_record,
+    )
+    .unwrap();
+    let mut difference = Mat::default();
+    opencv::core::absdiff(&plain, &with_band, &mut difference).unwrap();
+    let mut gray = Mat::default();
+    imgproc::cvt_color(&difference, &mut gray, imgproc::COLOR_BGR2GRAY, 0).unwrap();
+    let changed = opencv::core::count_non_zero(&gray).unwrap();
+    (band_record, truth, changed)
 }
 
 #[test]
@@ -217,6 +245,11 @@ fn tracked_frame_carries_the_band_its_pegs_and_the_reached_target() {
     assert_eq!(band.target_reached, Some(true));
     let error = band.shape_error.unwrap();
     assert!(error.iou > 0.98 && error.hausdorff_mm < 3.0, "{error:?}");
+    let (_, _, changed) = tracked_band_and_annotation(&[0, 1, 2, 3]);
+    assert!(
+        changed > 1000,
+        "the band annotation draws ({changed} pixels)"
+    );
     let json = serde_json::to_string(&band).unwrap();
     assert!(json.contains("\"status\":\"tracked\"") && json.contains("\"target_reached\":true"));
 }

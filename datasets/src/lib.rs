@@ -9,6 +9,10 @@
 //! model. Marker and chessboard edges are integrated analytically (no
 //! sampling noise; the rendered edges lie within 1e-5 px of the projected
 //! truth, see the crate's tests); only object outlines are supersampled.
+//! [`presets::band`] builds the rubber-band scene (band board, pegs, a red
+//! band, tools) in colour ([`render_rgb`], [`write_band_scene`],
+//! [`BandRenderer`]); the band is a planar object with holes (opaque only
+//! near its centreline, see [`scene`]).
 //! [`presets::sahr`] builds the benchmark's scene (table board, two robot
 //! bases, the watch base) with random but seeded camera views, writes image
 //! folders with `rig.toml`, intrinsics and `truth.jsonl`
@@ -34,7 +38,9 @@
 //!   `[u − 0.5, u + 0.5]`, the image covers `[−0.5, width − 0.5] × [−0.5,
 //!   height − 0.5]`. Distortion is OpenCV's (`k1 k2 p1 p2 [k3 [k4 k5 k6 [s1
 //!   s2 s3 s4]]]`, see [`camera`]).
-//! - **Objects.** Opaque, two-sided planar objects lying in the z = 0 plane
+//! - **Colour.** An object's RGB albedo is its gray albedo times its
+//!   `color` (`[1, 1, 1]`: gray); the gray renderer ignores `color`.
+//! - **Objects.** Opaque (except a band's holes), two-sided planar objects lying in the z = 0 plane
 //!   of their own frame, with a convex outline (rectangle or ellipse) and an
 //!   albedo in 0…1 as a function of local (x, y) metres. Printed black is
 //!   about 0.05–0.1, printed white about 0.85–0.95.
@@ -49,6 +55,7 @@
 //!   jitter): the same options give byte-identical images and truth,
 //!   whatever the number of threads.
 
+pub mod band;
 pub mod camera;
 pub mod coverage;
 mod error;
@@ -62,18 +69,23 @@ pub mod score;
 mod seeding;
 pub mod truth;
 
+pub use band::{BandPrint, Peg, TautLoop};
 pub use camera::CameraModel;
 pub use error::DatasetError;
 pub use markers::{MarkerBits, MarkerPrint};
 pub use material::{CharucoPrint, MarkerCard, Material, Shade, SmoothNoise};
+pub use presets::band::{
+    write_band_scene, BandFrame, BandFrameSetup, BandOptions, BandRenderer, BandSceneSummary,
+    BandTruth,
+};
 pub use presets::sahr::{
     render_sahr_frame, write_scene, MarkerMisplacement, SahrFrame, SahrFrameSetup, SahrOptions,
     SahrRenderer, SceneSummary, ViewRanges,
 };
 pub use ray_map::RayMap;
 pub use render::{
-    add_noise_and_quantise, gaussian_blur, render, render_linear, Illumination, LinearImage,
-    RenderSettings, RenderStats,
+    add_noise_and_quantise, gaussian_blur, render, render_linear, render_linear_rgb, render_rgb,
+    Illumination, LinearImage, RenderSettings, RenderStats,
 };
 pub use scene::{Extent, Hit, PlanarObject, Scene, SceneView, Shape};
 pub use truth::{truth_record, visible_markers, TruthFrame};

@@ -10,6 +10,7 @@
 use rand::Rng;
 use rig::{CharucoSpec, MarkerModel};
 
+use crate::band::{BandPrint, Cover};
 use crate::coverage::Line;
 use crate::markers::{MarkerBits, MarkerCell, MarkerPrint};
 use crate::DatasetError;
@@ -291,9 +292,38 @@ pub enum Material {
         /// Interior albedo.
         interior: f32,
     },
+    /// A rubber band: opaque only within half its width of its centreline,
+    /// transparent elsewhere (the object has holes, see
+    /// [`Material::has_holes`]).
+    Band(Box<BandPrint>),
 }
 
 impl Material {
+    /// True for a material with transparent parts (the band): rays that
+    /// meet the object where [`Material::is_opaque_at`] is false pass on.
+    #[inline]
+    pub fn has_holes(&self) -> bool {
+        matches!(self, Material::Band(_))
+    }
+
+    /// True where the object is opaque (everywhere, except off a band).
+    #[inline]
+    pub fn is_opaque_at(&self, x: f64, y: f64) -> bool {
+        match self {
+            Material::Band(band) => band.covers(x, y),
+            _ => true,
+        }
+    }
+
+    /// How the material covers the disc of `radius` around local `centre`
+    /// (always opaque for a material without holes).
+    pub fn cover(&self, centre: [f64; 2], radius: f64) -> Cover {
+        match self {
+            Material::Band(band) => band.cover(centre, radius),
+            _ => Cover::Opaque,
+        }
+    }
+
     /// Collects into `out` every straight line bounding a constant-albedo
     /// cell that may pass through the local rectangle `bounds = [min_x,
     /// min_y, max_x, max_y]` (more lines are harmless). Returns `false` for
@@ -310,6 +340,7 @@ impl Material {
                 true
             }
             Material::Smooth(_) => false,
+            Material::Band(_) => true,
             Material::Stripes {
                 band_m, start_x, ..
             } => {
@@ -339,6 +370,7 @@ impl Material {
     pub fn shade(&self, x: f64, y: f64) -> Shade {
         match self {
             Material::Uniform { albedo } => Shade::cell(*albedo, 0),
+            Material::Band(band) => Shade::cell(band.albedo, 0),
             Material::Charuco(board) => board.shade(x, y),
             Material::MarkerCard(card) => card.shade(x, y),
             Material::Smooth(noise) => Shade {

@@ -28,16 +28,17 @@
 //! 4. **Sensor.** Gaussian read noise plus shot noise of standard deviation
 //!    `shot_noise · √signal`, then rounding to 8 bits.
 
-use image::GrayImage;
+use image::{GrayImage, RgbImage};
 use nalgebra::{Matrix2, Point3, Vector2};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 
+use crate::band::Cover;
 use crate::coverage;
 use crate::ray_map::{RayMap, TILE_SIZE};
-use crate::scene::{Hit, Scene, SceneView};
+use crate::scene::{Hit, PlanarObject, Scene, SceneView};
 use crate::DatasetError;
 use geometry::Pose;
 
@@ -172,6 +173,19 @@ pub fn render_linear(
     table_from_camera: &Pose,
     settings: &RenderSettings,
 ) -> Result<(LinearImage, RenderStats), DatasetError> {
+    render_linear_channel(scene, rays, table_from_camera, settings, None)
+}
+
+/// Renders the geometry and lighting of one colour channel (0 red, 1 green,
+/// 2 blue: the albedo times the object's `color[channel]`), or of the gray
+/// albedo (`None`).
+fn render_linear_channel(
+    scene: &Scene,
+    rays: &RayMap,
+    table_from_camera: &Pose,
+    settings: &RenderSettings,
+    channel: Option<usize>,
+) -> Result<(LinearImage, RenderStats), DatasetError> {
     if scene.objects.len() > usize::from(u16::MAX) {
         return Err(DatasetError::invalid(
             "scene",
@@ -196,6 +210,7 @@ pub fn render_linear(
         rays,
         settings,
         jitter_seed: splitmix64(settings.jitter_seed ^ 0x6a09_e667_f3bc_c908),
+        channel,
     };
     let (exact, smooth) = data
         .par_chunks_mut(width as usize)
@@ -273,6 +288,8 @@ struct PixelContext<'a> {
     rays: &'a RayMap,
     settings: &'a RenderSettings,
     jitter_seed: u64,
+    /// The colour channel rendered, or `None` for the gray albedo.
+    channel: Option<usize>,
 }
 
 /// How a pixel was shaded.
@@ -300,6 +317,16 @@ enum Footprint {
 }
 
 impl PixelContext<'_> {
+    /// The albedo of `object` at local `(x, y)` in the rendered channel.
+    #[inline]
+    fn albedo_at(&self, object: &PlanarObject, x: f64, y: f64) -> f32 {
+        let albedo = object.shade(x, y).albedo;
+        match self.channel {
+            None => albedo,
+            Some(channel) => albedo * object.color[channel],
+        }
+    }
+
     /// The gray level of pixel `(u, v)` before blur and noise, and how it
     /// was shaded.
     fn shade_pixel(&self, candidates: &[u16], u: u32, v: u32) -> (f32, Shading) {
@@ -353,7 +380,7 @@ impl PixelContext<'_> {
             let ray = centre + jacobian * Vector2::new(du, dv);
             let inverse_depth = view_object.inverse_depth(ray.x, ray.y);
             let local = view_object.local_at(ray.x, ray.y, inverse_depth);
-            sum += f64::from(object.shade(local[0], local[1]).albedo);
+            sum += f64::from(self.albedo_at(object, local[0], local[1]));
         }
         0.25 * sum
     }
@@ -392,7 +419,7 @@ impl PixelContext<'_> {
         match hit {
             Some(hit) => {
                 let object = &self.view.scene.objects[hit.object];
-                f64::from(object.shade(hit.local[0], hit.local[1]).albedo)
+                f64::from(self.albedo_at(object, hit.local[0], hit.local[1]))
             }
             None => f64::from(self.settings.background_albedo),
         }
@@ -424,7 +451,7 @@ impl PixelContext<'_> {
         coverage::mean_albedo(
             quad,
             &lines,
-            |x, y| object.shade(x, y).albedo,
+            |x, y| self.albedo_at(object, x, y),
             |p| view_object.normalised_of_local(p),
         )
     }
@@ -458,7 +485,7 @@ impl PixelContext<'_> {
         if let Some(hit) = hit {
             let object = &self.view.scene.objects[hit.object];
             let shade = object.shade(hit.local[0], hit.local[1]);
-            albedo = f64::from(shade.albedo);
+            albedo = f64::from(self.albedo_at(object, hit.local[0], hit.local[1]));
             same_cell = shade.cell.is_some();
             let view_object = &self.view.objects[hit.object];
             for (k, corner) in corners.iter().enumerate() {
@@ -475,6 +502,13 @@ impl PixelContext<'_> {
                 }
                 hit_inverse_depth[k] = inverse_depth;
                 quad[k] = local;
+            }
+            // An object with holes must be opaque over the whole footprint.
+            if object.material.has_holes() {
+                let (centre, radius) = enclosing_disc(&quad);
+                if object.material.cover(centre, radius) != Cover::Opaque {
+                    return Footprint::Mixed;
+                }
             }
         }
         for &other in candidates {
@@ -509,6 +543,14 @@ impl PixelContext<'_> {
                 if beside {
                     continue;
                 }
+                // A band transparent over the whole footprint hides nothing.
+                let material = &self.view.scene.objects[other].material;
+                if material.has_holes() {
+                    let (centre, radius) = enclosing_disc(&locals);
+                    if material.cover(centre, radius) == Cover::Transparent {
+                        continue;
+                    }
+                }
             }
             return Footprint::Mixed;
         }
@@ -518,6 +560,75 @@ impl PixelContext<'_> {
             Footprint::OneObject(quad)
         }
     }
+}
+
+/// A disc containing the quadrilateral `quad`: centred on its vertex mean.
+fn enclosing_disc(quad: &[[f64; 2]; 4]) -> ([f64; 2], f64) {
+    let centre = [
+        0.25 * (quad[0][0] + quad[1][0] + quad[2][0] + quad[3][0]),
+        0.25 * (quad[0][1] + quad[1][1] + quad[2][1] + quad[3][1]),
+    ];
+    let radius = quad
+        .iter()
+        .map(|p| (p[0] - centre[0]).hypot(p[1] - centre[1]))
+        .fold(0.0, f64::max);
+    // A hair more, so rounding never calls a partly covered disc uniform.
+    (centre, radius * (1.0 + 1e-9) + 1e-12)
+}
+
+/// Renders a colour frame through the whole pipeline: each channel's
+/// geometry and lighting (the objects' albedo times their `color`, the same
+/// sample jitter in every channel), blur, and independent sensor noise per
+/// channel (channel `c` seeded by `settings.seed` mixed with `c`).
+pub fn render_rgb(
+    scene: &Scene,
+    rays: &RayMap,
+    table_from_camera: &Pose,
+    settings: &RenderSettings,
+) -> Result<RgbImage, DatasetError> {
+    let channels = render_linear_rgb(scene, rays, table_from_camera, settings)?;
+    let mut quantised = Vec::with_capacity(3);
+    for (channel, linear) in channels.iter().enumerate() {
+        let blurred = gaussian_blur(linear, settings.psf_sigma_px);
+        let channel_settings = RenderSettings {
+            seed: splitmix64(
+                settings.seed ^ 0x5851_f42d_4c95_7f2du64.wrapping_mul(channel as u64 + 1),
+            ),
+            ..settings.clone()
+        };
+        quantised.push(add_noise_and_quantise(&blurred, &channel_settings));
+    }
+    let (width, height) = (rays.width(), rays.height());
+    let mut bytes = Vec::with_capacity(3 * width as usize * height as usize);
+    for ((r, g), b) in quantised[0]
+        .as_raw()
+        .iter()
+        .zip(quantised[1].as_raw())
+        .zip(quantised[2].as_raw())
+    {
+        bytes.extend_from_slice(&[*r, *g, *b]);
+    }
+    Ok(RgbImage::from_raw(width, height, bytes).unwrap_or_else(|| RgbImage::new(width, height)))
+}
+
+/// The geometry and lighting of the red, green and blue channels (steps
+/// 1–2 of the pipeline per channel).
+pub fn render_linear_rgb(
+    scene: &Scene,
+    rays: &RayMap,
+    table_from_camera: &Pose,
+    settings: &RenderSettings,
+) -> Result<[LinearImage; 3], DatasetError> {
+    let mut channels = Vec::with_capacity(3);
+    for channel in 0..3 {
+        let (linear, _) =
+            render_linear_channel(scene, rays, table_from_camera, settings, Some(channel))?;
+        channels.push(linear);
+    }
+    let [r, g, b]: [LinearImage; 3] = channels
+        .try_into()
+        .map_err(|_| DatasetError::invalid("rgb", "three channels"))?;
+    Ok([r, g, b])
 }
 
 /// Blurs with a Gaussian of standard deviation `sigma_px` (separable,
@@ -715,6 +826,109 @@ mod tests {
         // reference's own sampling noise on an edge pixel.
         assert!(worst < 2.5, "worst difference {worst} gray levels");
         assert!(mean < 0.02, "mean difference {mean} gray levels");
+    }
+
+    /// The test scene with a band (a planar object with holes) in front of
+    /// the card and partly behind the occluder.
+    fn band_scene() -> Scene {
+        let mut scene = scene();
+        let centreline =
+            crate::band::TautLoop::around(&[[-0.12, -0.08], [0.1, -0.09], [0.05, 0.1]], 0.007)
+                .expect("loop");
+        let bounds = centreline.bounds();
+        let mut band = PlanarObject::new(
+            "band",
+            Pose::translation(0.0, 0.0, -0.01),
+            Extent::rectangle(
+                [bounds[0] - 0.01, bounds[1] - 0.01],
+                [bounds[2] + 0.01, bounds[3] + 0.01],
+            ),
+            Material::Band(Box::new(crate::band::BandPrint {
+                centreline,
+                half_width: 0.01,
+                albedo: 0.8,
+            })),
+        );
+        band.color = [1.0, 0.1, 0.1];
+        scene.objects.push(band);
+        scene
+    }
+
+    #[test]
+    fn band_holes_are_exact_and_agree_with_dense_supersampling() {
+        let (_, rays) = camera();
+        let scene = band_scene();
+        let pose = Pose::from_parts(
+            Translation3::new(0.02, -0.01, -1.0),
+            UnitQuaternion::from_euler_angles(0.05, -0.03, 0.1),
+        );
+        let dense = RenderSettings {
+            adaptive: false,
+            samples_per_axis: 32,
+            edge_samples_per_axis: 32,
+            ..RenderSettings::default()
+        };
+        let exact = RenderSettings {
+            adaptive: true,
+            ..dense.clone()
+        };
+        let (reference, _) = render_linear(&scene, &rays, &pose, &dense).expect("render");
+        let (fast, stats) = render_linear(&scene, &rays, &pose, &exact).expect("render");
+        assert!(stats.exact_pixels > 2_000, "{stats:?}");
+        let mut worst: f32 = 0.0;
+        let mut total = 0.0f64;
+        for (a, b) in reference.data.iter().zip(&fast.data) {
+            worst = worst.max((a - b).abs());
+            total += f64::from((a - b).abs());
+        }
+        let mean = total / reference.data.len() as f64;
+        assert!(worst < 2.5, "worst difference {worst} gray levels");
+        assert!(mean < 0.03, "mean difference {mean} gray levels");
+        // The band is visible (about 3 px wide) and its holes show the card.
+        let without_band = Scene {
+            objects: scene.objects[..3].to_vec(),
+        };
+        let (plain, _) = render_linear(&without_band, &rays, &pose, &exact).expect("render");
+        let changed = plain
+            .data
+            .iter()
+            .zip(&fast.data)
+            .filter(|(a, b)| (*a - *b).abs() > 1e-3)
+            .count();
+        assert!(changed > 200 && changed < 3_000, "{changed} pixels changed");
+        // Colour: red band channel unchanged by color 1, green darker.
+        let [red, green, blue] = render_linear_rgb(&scene, &rays, &pose, &exact).expect("rgb");
+        assert_eq!(red.data, fast.data);
+        let darker = fast
+            .data
+            .iter()
+            .zip(&green.data)
+            .filter(|(gray, g)| **g < **gray - 10.0)
+            .count();
+        assert!(darker > 200, "{darker}");
+        assert_eq!(green.data, blue.data);
+    }
+
+    #[test]
+    fn gray_scene_in_colour_is_the_gray_rendering_in_every_channel() {
+        let (_, rays) = camera();
+        let scene = scene();
+        let pose = Pose::translation(0.01, 0.0, -1.0);
+        let settings = RenderSettings::default();
+        let (gray, _) = render_linear(&scene, &rays, &pose, &settings).expect("render");
+        let channels = render_linear_rgb(&scene, &rays, &pose, &settings).expect("rgb");
+        for channel in &channels {
+            assert_eq!(channel.data, gray.data);
+        }
+        let image = render_rgb(&scene, &rays, &pose, &settings).expect("rgb");
+        let again = render_rgb(&scene, &rays, &pose, &settings).expect("rgb");
+        assert_eq!(image, again);
+        // Independent noise per channel.
+        let differing = image
+            .pixels()
+            .filter(|pixel| pixel[0] != pixel[1] || pixel[1] != pixel[2])
+            .count();
+        assert!(differing > 1_000, "{differing}");
     }
 
     #[test]

@@ -1,5 +1,10 @@
-//! The scene: opaque planar objects, each a convex region of the x–y plane of
-//! its own frame, placed in the table frame, and the nearest-hit ray cast.
+//! The scene: planar objects, each a convex region of the x–y plane of its
+//! own frame, placed in the table frame, and the nearest-hit ray cast.
+//!
+//! An object is opaque over its extent unless its material has holes
+//! ([`Material::has_holes`], the rubber band): there a ray that meets the
+//! object where [`Material::is_opaque_at`] is false goes on to the objects
+//! behind.
 
 use geometry::Pose;
 use nalgebra::{Point3, Vector3};
@@ -90,6 +95,11 @@ pub struct PlanarObject {
     pub brightness: f32,
     /// The target whose markers this object carries, if any.
     pub carries: Option<String>,
+    /// Per-channel (R, G, B) factors of the albedo in colour rendering
+    /// ([`crate::render::render_rgb`]): the object's RGB albedo is
+    /// `albedo × color`. `[1, 1, 1]` (the default) is a gray object; the gray
+    /// path ([`crate::render::render`]) ignores it.
+    pub color: [f32; 3],
 }
 
 impl PlanarObject {
@@ -107,6 +117,7 @@ impl PlanarObject {
             material,
             brightness: 1.0,
             carries: None,
+            color: [1.0, 1.0, 1.0],
         }
     }
 
@@ -254,7 +265,11 @@ impl<'a> SceneView<'a> {
                 continue;
             }
             let local = object.local_at(x, y, inverse_depth);
-            if !object.extent.contains(local[0], local[1]) {
+            if !object.extent.contains(local[0], local[1])
+                || !self.scene.objects[index as usize]
+                    .material
+                    .is_opaque_at(local[0], local[1])
+            {
                 continue;
             }
             best_inverse_depth = inverse_depth;
@@ -284,7 +299,11 @@ impl<'a> SceneView<'a> {
                 depth * q[0] + object.centre[0],
                 depth * q[1] + object.centre[1],
             ];
-            if object.extent.contains(local[0], local[1]) {
+            if object.extent.contains(local[0], local[1])
+                && self.scene.objects[index]
+                    .material
+                    .is_opaque_at(local[0], local[1])
+            {
                 best = Some(Hit {
                     object: index,
                     depth,

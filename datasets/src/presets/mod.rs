@@ -1,3 +1,4 @@
 //! Ready-made benchmark scenes.
 
+pub mod band;
 pub mod sahr;

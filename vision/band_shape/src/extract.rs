@@ -226,16 +226,30 @@ pub(crate) fn pixel_footprint_m(
 fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) -> BandOutcome {
     let outer = outer.densified(footprint_m.max(0.2e-3));
     let inner_samples = inner.densified(footprint_m.max(0.2e-3));
+    let inner_points = &inner_samples.points_in_board;
+    let count = inner_points.len();
+    let squared = |a: &Point2<f64>, b: &Point2<f64>| (a - b).norm_squared();
+    // Both outlines run counter-clockwise side by side, so the nearest inner
+    // point advances with the outer one: search a window round the last.
+    let window = (count / 16).max(16);
     let mut midpoints = Vec::with_capacity(outer.len());
+    let mut last: Option<usize> = None;
     for point in &outer.points_in_board {
-        let Some(nearest) = inner_samples.points_in_board.iter().min_by(|a, b| {
-            (*a - point)
-                .norm_squared()
-                .total_cmp(&(*b - point).norm_squared())
+        let candidates: Box<dyn Iterator<Item = usize>> = match last {
+            None => Box::new(0..count),
+            Some(index) => {
+                Box::new((0..=2 * window).map(move |k| (index + count + k - window) % count))
+            }
+        };
+        let Some(nearest) = candidates.min_by(|&a, &b| {
+            squared(&inner_points[a], point).total_cmp(&squared(&inner_points[b], point))
         }) else {
             continue;
         };
-        midpoints.push(Point2::from((point.coords + nearest.coords) * 0.5));
+        last = Some(nearest);
+        midpoints.push(Point2::from(
+            (point.coords + inner_points[nearest].coords) * 0.5,
+        ));
     }
     let raw = ClosedLoop::counter_clockwise(midpoints);
     let nodes = resample(&raw, NODE_SPACING_M);

@@ -13,6 +13,9 @@ use crate::ClosedLoop;
 
 /// Spacing of the reported centreline, metres (the contract allows 5 mm).
 pub(crate) const NODE_SPACING_M: f64 = 2e-3;
+/// Gaps bridged when looking for the ring, in widths of the widest peg,
+/// tried in turn: a peg's shadow first, then a tool's.
+const BRIDGE_PEG_WIDTHS: [f64; 3] = [1.5, 4.0, 8.0];
 /// Smallest ring worth calling a band, as a share of the image's pixels.
 const MIN_RING_AREA_SHARE: f64 = 1e-4;
 
@@ -59,10 +62,42 @@ pub fn extract_band(
     band: &BandSpec,
 ) -> Result<BandOutcome, BandError> {
     let mask = colour_mask(image, band)?;
+    let found = ring_in_mask(&mask, camera, board_from_camera, band)?;
+    if matches!(found, BandOutcome::Tracked(_)) {
+        return Ok(found);
+    }
+    // Pegs (and tools) cut the ring where the band passes behind them: close
+    // gaps up to one and a half peg widths to find the ring at all; its
+    // centreline is then only the start for following the band's edges.
+    let footprint_m = pixel_footprint_m(camera, board_from_camera, band.height_m);
+    let widest_m = band
+        .pegs
+        .iter()
+        .map(|peg| 2.0 * peg.radius_m)
+        .fold(band.width_m, f64::max);
+    let mut last = found;
+    for widths in BRIDGE_PEG_WIDTHS {
+        let kernel_px = ((widths * widest_m / footprint_m).ceil() as i32).clamp(3, 121) | 1;
+        let bridged = close(&mask, kernel_px)?;
+        last = ring_in_mask(&bridged, camera, board_from_camera, band)?;
+        if matches!(last, BandOutcome::Tracked(_)) {
+            break;
+        }
+    }
+    Ok(last)
+}
+
+/// The band's ring in a mask of band pixels.
+fn ring_in_mask(
+    mask: &Mat,
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    band: &BandSpec,
+) -> Result<BandOutcome, BandError> {
     let mut contours: Vector<Vector<Point>> = Vector::new();
     let mut hierarchy: Vector<opencv::core::Vec4i> = Vector::new();
     imgproc::find_contours_with_hierarchy(
-        &mask,
+        mask,
         &mut contours,
         &mut hierarchy,
         imgproc::RETR_CCOMP,
@@ -96,7 +131,7 @@ pub fn extract_band(
             best = Some((area, index, hole));
         }
     }
-    let image_pixels = f64::from(image.rows() * image.cols());
+    let image_pixels = f64::from(mask.rows() * mask.cols());
     let Some((area, outer_index, hole_index)) =
         best.filter(|(area, _, _)| *area > MIN_RING_AREA_SHARE * image_pixels)
     else {
@@ -156,15 +191,21 @@ pub(crate) fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError
             mask = union;
         }
     }
+    close(&mask, 3)
+}
+
+/// The mask closed (dilated, then eroded) by a `size`-pixel ellipse: gaps
+/// narrower than that are filled, everything else keeps its outline.
+fn close(mask: &Mat, size: i32) -> Result<Mat, BandError> {
     let kernel = imgproc::get_structuring_element(
-        imgproc::MORPH_RECT,
-        opencv::core::Size::new(3, 3),
+        imgproc::MORPH_ELLIPSE,
+        opencv::core::Size::new(size, size),
         Point::new(-1, -1),
     )
     .map_err(opencv("getStructuringElement"))?;
     let mut closed = Mat::default();
     imgproc::morphology_ex(
-        &mask,
+        mask,
         &mut closed,
         imgproc::MORPH_CLOSE,
         &kernel,

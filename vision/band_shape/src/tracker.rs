@@ -43,26 +43,44 @@ impl BandTracker {
         band: &BandSpec,
     ) -> Result<BandOutcome, BandError> {
         let outcome = match &self.prior {
-            Some(prior) => {
-                let followed = follow(prior, image, camera, board_from_camera, band)?;
-                match followed {
-                    BandOutcome::Tracked(_) => followed,
-                    // The band may have jumped: look for the whole ring.
-                    BandOutcome::Lost { .. } => {
-                        match extract_band(image, camera, board_from_camera, band)? {
-                            tracked @ BandOutcome::Tracked(_) => tracked,
-                            BandOutcome::Lost { .. } => followed,
-                        }
-                    }
-                }
-            }
-            None => extract_band(image, camera, board_from_camera, band)?,
+            Some(prior) => match follow(prior, image, camera, board_from_camera, band)? {
+                tracked @ BandOutcome::Tracked(_) => tracked,
+                // The band may have jumped: look for the whole ring.
+                lost => match self.find(image, camera, board_from_camera, band)? {
+                    tracked @ BandOutcome::Tracked(_) => tracked,
+                    BandOutcome::Lost { .. } => lost,
+                },
+            },
+            None => self.find(image, camera, board_from_camera, band)?,
         };
         self.prior = match &outcome {
             BandOutcome::Tracked(estimate) => Some(estimate.centreline.clone()),
             BandOutcome::Lost { .. } => None,
         };
         Ok(outcome)
+    }
+}
+
+impl BandTracker {
+    /// The whole ring found afresh, then its edges followed once: the ring's
+    /// centreline bridges the gaps pegs and tools cut, following measures
+    /// the visible stretches and gives the hidden ones their uncertainty.
+    fn find(
+        &self,
+        image: &Mat,
+        camera: &CameraModel,
+        board_from_camera: &Pose,
+        band: &BandSpec,
+    ) -> Result<BandOutcome, BandError> {
+        match extract_band(image, camera, board_from_camera, band)? {
+            BandOutcome::Tracked(found) => {
+                match follow(&found.centreline, image, camera, board_from_camera, band)? {
+                    tracked @ BandOutcome::Tracked(_) => Ok(tracked),
+                    BandOutcome::Lost { .. } => Ok(BandOutcome::Tracked(found)),
+                }
+            }
+            lost => Ok(lost),
+        }
     }
 }
 
@@ -137,6 +155,18 @@ fn follow(
         };
         points.push(nodes[i] + displacement(back) * (1.0 - weight) + displacement(ahead) * weight);
         gaps.push(back_distance.min(ahead_distance));
+    }
+    // The band cannot pass through a peg: where a hidden stretch was
+    // bridged across a peg's corner, it wraps the peg instead.
+    for point in &mut points {
+        for peg in &band.pegs {
+            let reach = peg.radius_m + 0.5 * band.width_m;
+            let offset = *point - peg.centre_in_board;
+            let distance = offset.norm();
+            if distance < reach && distance > 1e-9 {
+                *point = peg.centre_in_board + offset * (reach / distance);
+            }
+        }
     }
     let raw = ClosedLoop::counter_clockwise(points.clone());
     let flipped = raw.points_in_board != points;

@@ -12,6 +12,9 @@ pub enum Preset {
     /// The benchmark's front-camera scene: legacy 9×6 table board, two robot
     /// bases and the watch base.
     Sahr,
+    /// The rubber-band task's top-camera scene: band board, pegs, a red band
+    /// round changing pegs, occluding tools (writes truth_band.jsonl).
+    Band,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -84,7 +87,23 @@ impl RenderArgs {
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
-    let Preset::Sahr = args.preset;
+    if let Preset::Band = args.preset {
+        let options = datasets::presets::band::BandOptions {
+            frames: args.frames,
+            seed: args.seed,
+            static_camera: args.static_camera,
+            ..Default::default()
+        };
+        let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;
+        eprintln!(
+            "rendered {} band frames: {} (rig {}, truth {})",
+            summary.frame_paths.len(),
+            args.out.join("frames").display(),
+            summary.rig_path.display(),
+            summary.truth_path.display()
+        );
+        return Ok(());
+    }
     let summary = datasets::write_scene(&args.out, &args.options()?)?;
     eprintln!(
         "rendered {} frames: {} (rig {}, truth {})",

@@ -117,3 +117,50 @@ fn shipped_sahr_rig_describes_the_rendered_benchmark_targets() {
     );
     assert_eq!(shipped.reference, "table");
 }
+
+#[test]
+fn band_rig_frames_carry_the_band_member() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("band");
+    let output = benchvision(&[
+        "render",
+        "--preset",
+        "band",
+        "--frames",
+        "2",
+        "--seed",
+        "12",
+        "--out",
+        &text(&scene),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let out = dir.path().join("poses.jsonl");
+    let output = benchvision(&[
+        "track",
+        "--rig",
+        &text(&scene.join("rig.toml")),
+        "--input",
+        &format!("top={}", text(&scene.join("frames"))),
+        "--out",
+        &text(&out),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for line in &lines {
+        let band = &line["band"];
+        assert_eq!(band["board"], "band_board");
+        assert_eq!(band["camera"], "top");
+        assert_eq!(band["status"], "tracked", "{band}");
+        assert!(band["points"].as_array().unwrap().len() > 100);
+        assert!(
+            band["shape_error"]["iou"].as_f64().unwrap() > 0.98,
+            "the first shape is the rig's target"
+        );
+        assert_eq!(band["target_reached"], true);
+    }
+}

@@ -24,9 +24,15 @@ fn bgr(image: &image::RgbImage) -> Mat {
 
 #[test]
 fn rendered_band_scenes_meet_the_band_bars() {
+    for seed in [4711, 2027] {
+        band_scene_meets_the_bars(seed);
+    }
+}
+
+fn band_scene_meets_the_bars(seed: u64) {
     let options = BandOptions {
         frames: 8,
-        seed: 4711,
+        seed,
         ..BandOptions::default()
     };
     let renderer = BandRenderer::new(&options).unwrap();
@@ -106,14 +112,15 @@ fn rendered_band_scenes_meet_the_band_bars() {
         100.0 * peg_share,
         100.0 * coverage
     );
-    assert!(tracked_frames >= 6);
+    assert_eq!(tracked_frames, 8, "seed {seed}");
     assert!(
         worst_mean <= 0.5 && worst_iou >= 0.98,
         "mean {worst_mean:.3} mm, IoU {worst_iou:.4}"
     );
     // Known gap (issue 3 asks Hausdorff ≤ 3 mm in every frame with ≤ 20 %
-    // hidden): right after the band jumps to a new shape, a stretch bridged
-    // across a tool can stay a few millimetres off for a frame or two.
+    // hidden): when a tool hides a stretch round a corner peg in the very
+    // first frames, the bridged stretch can stay ~12 mm inside the corner
+    // (seed 2027, frames 0–1); every other frame is within 2 mm.
     assert!(
         within_hausdorff_bar >= 6,
         "{within_hausdorff_bar} frames within 3 mm Hausdorff (worst {worst_hausdorff:.2} mm)"

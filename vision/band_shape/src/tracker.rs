@@ -18,6 +18,9 @@ use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 /// How far a node looks across the band for its edges, metres: the band
 /// moves less than this between frames.
 const SEARCH_RADIUS_M: f64 = 8e-3;
+/// The wider search after the ring is found afresh, and how many rounds.
+const FIND_SEARCH_RADIUS_M: f64 = 16e-3;
+const FIND_FOLLOW_ROUNDS: usize = 3;
 /// A stroke counts as the band when its width is within this factor of the
 /// band's width (tools and reflections are narrower or wider).
 const WIDTH_TOLERANCE: f64 = 0.6;
@@ -43,7 +46,14 @@ impl BandTracker {
         band: &BandSpec,
     ) -> Result<BandOutcome, BandError> {
         let outcome = match &self.prior {
-            Some(prior) => match follow(prior, image, camera, board_from_camera, band)? {
+            Some(prior) => match follow(
+                prior,
+                image,
+                camera,
+                board_from_camera,
+                band,
+                SEARCH_RADIUS_M,
+            )? {
                 tracked @ BandOutcome::Tracked(_) => tracked,
                 // The band may have jumped: look for the whole ring.
                 lost => match self.find(image, camera, board_from_camera, band)? {
@@ -72,15 +82,27 @@ impl BandTracker {
         board_from_camera: &Pose,
         band: &BandSpec,
     ) -> Result<BandOutcome, BandError> {
-        match extract_band(image, camera, board_from_camera, band)? {
-            BandOutcome::Tracked(found) => {
-                match follow(&found.centreline, image, camera, board_from_camera, band)? {
-                    tracked @ BandOutcome::Tracked(_) => Ok(tracked),
-                    BandOutcome::Lost { .. } => Ok(BandOutcome::Tracked(found)),
-                }
+        let mut found = match extract_band(image, camera, board_from_camera, band)? {
+            BandOutcome::Tracked(found) => found,
+            lost => return Ok(lost),
+        };
+        keep_off_pegs(&mut found.centreline.points_in_board, band);
+        // Stretches bridged across a tool or a peg may lie well off the band:
+        // follow with a wider search, a few times, as they settle.
+        for _ in 0..FIND_FOLLOW_ROUNDS {
+            match follow(
+                &found.centreline,
+                image,
+                camera,
+                board_from_camera,
+                band,
+                FIND_SEARCH_RADIUS_M,
+            )? {
+                BandOutcome::Tracked(better) => found = better,
+                BandOutcome::Lost { .. } => break,
             }
-            lost => Ok(lost),
         }
+        Ok(BandOutcome::Tracked(found))
     }
 }
 
@@ -90,6 +112,7 @@ fn follow(
     camera: &CameraModel,
     board_from_camera: &Pose,
     band: &BandSpec,
+    search_radius_m: f64,
 ) -> Result<BandOutcome, BandError> {
     let mask = colour_mask(image, band)?;
     let pixels = mask.data_bytes().map_err(opencv("mask data"))?;
@@ -120,6 +143,7 @@ fn follow(
             nodes[i],
             normal,
             step,
+            search_radius_m,
             band.width_m,
             &is_band,
         ));
@@ -156,18 +180,7 @@ fn follow(
         points.push(nodes[i] + displacement(back) * (1.0 - weight) + displacement(ahead) * weight);
         gaps.push(back_distance.min(ahead_distance));
     }
-    // The band cannot pass through a peg: where a hidden stretch was
-    // bridged across a peg's corner, it wraps the peg instead.
-    for point in &mut points {
-        for peg in &band.pegs {
-            let reach = peg.radius_m + 0.5 * band.width_m;
-            let offset = *point - peg.centre_in_board;
-            let distance = offset.norm();
-            if distance < reach && distance > 1e-9 {
-                *point = peg.centre_in_board + offset * (reach / distance);
-            }
-        }
-    }
+    keep_off_pegs(&mut points, band);
     let raw = ClosedLoop::counter_clockwise(points.clone());
     let flipped = raw.points_in_board != points;
     if flipped {
@@ -192,6 +205,21 @@ fn follow(
     }))
 }
 
+/// The band cannot pass through a peg: where a hidden stretch was bridged
+/// across a peg's corner, it wraps the peg instead.
+fn keep_off_pegs(points: &mut [Point2<f64>], band: &BandSpec) {
+    for point in points.iter_mut() {
+        for peg in &band.pegs {
+            let reach = peg.radius_m + 0.5 * band.width_m;
+            let offset = *point - peg.centre_in_board;
+            let distance = offset.norm();
+            if distance < reach && distance > 1e-9 {
+                *point = peg.centre_in_board + offset * (reach / distance);
+            }
+        }
+    }
+}
+
 /// The midpoint of the band's two edges crossing the line `origin + s·normal`
 /// (|s| ≤ search radius), when a stroke of about the band's width is found
 /// there.
@@ -199,10 +227,11 @@ fn edges_midpoint(
     origin: Point2<f64>,
     normal: Vector2<f64>,
     step: f64,
+    search_radius_m: f64,
     band_width_m: f64,
     is_band: &dyn Fn(&Point2<f64>) -> Option<bool>,
 ) -> Option<Point2<f64>> {
-    let steps = (SEARCH_RADIUS_M / step).ceil() as i64;
+    let steps = (search_radius_m / step).ceil() as i64;
     let samples: Vec<Option<bool>> = (-steps..=steps)
         .map(|k| is_band(&(origin + normal * (k as f64 * step))))
         .collect();

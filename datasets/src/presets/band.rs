@@ -39,7 +39,6 @@
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use geometry::Pose;
@@ -52,6 +51,7 @@ use rig::{Dictionary, Intrinsics, TargetGeometry, TargetSpec};
 use crate::band::{inside_polygon, BandPrint, Peg, TautLoop};
 use crate::markers::{MarkerBits, MarkerPrint};
 use crate::material::{MarkerCard, Material};
+use crate::presets::sequence_writer::SequenceWriter;
 use crate::render::{render_rgb, Illumination, RenderSettings};
 use crate::scene::{Extent, PlanarObject, Scene, SceneView};
 use crate::seeding::{stream, Purpose};
@@ -677,11 +677,7 @@ pub fn write_band_scene(
     options: &BandOptions,
 ) -> Result<BandSceneSummary, DatasetError> {
     let renderer = BandRenderer::new(options)?;
-    let frames_dir = out_dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|source| DatasetError::CreateDir {
-        path: frames_dir.clone(),
-        source,
-    })?;
+    let mut sequence = SequenceWriter::create(out_dir, "truth_band.jsonl")?;
     let rig_path = out_dir.join("rig.toml");
     std::fs::write(&rig_path, renderer.rig_toml()).map_err(|source| DatasetError::Write {
         path: rig_path.clone(),
@@ -689,33 +685,15 @@ pub fn write_band_scene(
     })?;
     let intrinsics_path = out_dir.join(format!("{TOP_CAMERA}.yaml"));
     renderer.intrinsics().write_opencv_yaml(&intrinsics_path)?;
-    let truth_path = out_dir.join("truth_band.jsonl");
-    let file = std::fs::File::create(&truth_path).map_err(|source| DatasetError::Write {
-        path: truth_path.clone(),
-        source,
-    })?;
-    let mut truth = std::io::BufWriter::new(file);
-    let mut frame_paths = Vec::new();
     for frame in 0..u64::from(options.frames) {
         let rendered = renderer.render_frame(frame)?;
-        let path = frames_dir.join(format!("{frame:06}.png"));
-        rendered
-            .image
-            .save_with_format(&path, image::ImageFormat::Png)
-            .map_err(|source| DatasetError::Image {
-                path: path.clone(),
-                source,
-            })?;
-        writeln!(truth, "{}", rendered.truth.to_json()).map_err(|source| DatasetError::Write {
-            path: truth_path.clone(),
-            source,
-        })?;
-        frame_paths.push(path);
+        sequence.write(
+            frame,
+            &rendered.image,
+            &rendered.truth.to_json().to_string(),
+        )?;
     }
-    truth.flush().map_err(|source| DatasetError::Write {
-        path: truth_path.clone(),
-        source,
-    })?;
+    let (truth_path, frame_paths) = sequence.finish()?;
     Ok(BandSceneSummary {
         rig_path,
         intrinsics_path,

@@ -2,3 +2,4 @@
 
 pub mod band;
 pub mod sahr;
+mod sequence_writer;

@@ -27,7 +27,6 @@
 
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use geometry::Pose;
@@ -42,6 +41,7 @@ use rig::{
 
 use crate::markers::{MarkerBits, MarkerPrint};
 use crate::material::{CharucoPrint, MarkerCard, Material, SmoothNoise};
+use crate::presets::sequence_writer::SequenceWriter;
 use crate::render::{render, Illumination, RenderSettings};
 use crate::scene::{Extent, PlanarObject, Scene, SceneView};
 use crate::seeding::{stream, Purpose};
@@ -762,47 +762,21 @@ pub fn render_sahr_frame(
 /// YAML) and `out_dir/truth.jsonl` (one [`TruthFrame`] per line).
 pub fn write_scene(out_dir: &Path, options: &SahrOptions) -> Result<SceneSummary, DatasetError> {
     let renderer = SahrRenderer::new(options)?;
-    let frames_dir = out_dir.join("frames");
-    std::fs::create_dir_all(&frames_dir).map_err(|source| DatasetError::CreateDir {
-        path: frames_dir.clone(),
-        source,
-    })?;
+    let mut sequence = SequenceWriter::create(out_dir, "truth.jsonl")?;
     let rig_path = out_dir.join("rig.toml");
     renderer.rig_file()?.write(&rig_path)?;
     let intrinsics_path = out_dir.join("front.yaml");
     renderer.intrinsics().write_opencv_yaml(&intrinsics_path)?;
-    let truth_path = out_dir.join("truth.jsonl");
-    let file = std::fs::File::create(&truth_path).map_err(|source| DatasetError::Write {
-        path: truth_path.clone(),
-        source,
-    })?;
-    let mut truth = std::io::BufWriter::new(file);
-    let mut frame_paths = Vec::new();
     for frame in 0..u64::from(options.frames) {
         let rendered = renderer.render_frame(frame)?;
-        let path = frames_dir.join(format!("{frame:06}.png"));
-        rendered
-            .image
-            .save_with_format(&path, image::ImageFormat::Png)
-            .map_err(|source| DatasetError::Image {
-                path: path.clone(),
-                source,
-            })?;
         let line = serde_json::to_string(&rendered.truth).map_err(|source| DatasetError::Json {
             frame,
-            path: truth_path.clone(),
+            path: sequence.truth_path().to_path_buf(),
             source,
         })?;
-        writeln!(truth, "{line}").map_err(|source| DatasetError::Write {
-            path: truth_path.clone(),
-            source,
-        })?;
-        frame_paths.push(path);
+        sequence.write(frame, &rendered.image, &line)?;
     }
-    truth.flush().map_err(|source| DatasetError::Write {
-        path: truth_path.clone(),
-        source,
-    })?;
+    let (truth_path, frame_paths) = sequence.finish()?;
     Ok(SceneSummary {
         rig_path,
         intrinsics_path,

@@ -163,4 +163,24 @@ fn band_rig_frames_carry_the_band_member() {
         );
         assert_eq!(band["target_reached"], true);
     }
+    let json = dir.path().join("score.json");
+    let output = benchvision(&[
+        "score",
+        "--truth",
+        &text(&scene.join("truth_band.jsonl")),
+        "--poses",
+        &text(&out),
+        "--json",
+        &text(&json),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let band = &report["band"];
+    assert_eq!(
+        (band["frames"].as_u64(), band["tracked"].as_u64()),
+        (Some(2), Some(2))
+    );
+    assert!(band["mean_mm"]["max"].as_f64().unwrap() < 0.5, "{band}");
+    assert!(band["iou_min"].as_f64().unwrap() > 0.98, "{band}");
 }

@@ -59,6 +59,29 @@ pub struct TargetScore {
 pub struct ScoreReport {
     pub frames: u64,
     pub targets: BTreeMap<String, TargetScore>,
+    /// The band, when the truth has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band: Option<BandScore>,
+}
+
+/// The band's score over a sequence.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BandScore {
+    /// Frames whose truth has a band.
+    pub frames: u64,
+    /// Of those, frames the band was tracked in.
+    pub tracked: u64,
+    /// Symmetric mean centreline distance per tracked frame, mm.
+    pub mean_mm: Option<ErrorStats>,
+    /// Hausdorff distance per tracked frame, mm.
+    pub hausdorff_mm: Option<ErrorStats>,
+    /// Smallest IoU of the enclosed areas.
+    pub iou_min: Option<f64>,
+    /// Share of peg-frames whose inside and touched states are right, over
+    /// the pegs the truth ever names.
+    pub peg_states_right: f64,
+    /// Share of reported points whose true centreline lies within 2σ.
+    pub within_two_sigma: f64,
 }
 
 /// Reads a JSON Lines file of frame records (poses or truth).
@@ -151,10 +174,97 @@ pub fn score(truth: &[TruthFrame], poses: &[FrameRecord]) -> ScoreReport {
             target_score(detectable, detected, false_poses, partly, &samples, &truths),
         );
     }
+    let truth_records: Vec<FrameRecord> = truth.iter().map(|frame| frame.record.clone()).collect();
     ScoreReport {
         frames: truth.len() as u64,
         targets,
+        band: score_band(&truth_records, &poses_by_frame),
     }
+}
+
+fn band_loop(points: &[[f64; 2]]) -> band_shape::ClosedLoop {
+    band_shape::ClosedLoop::counter_clockwise(
+        points
+            .iter()
+            .map(|p| nalgebra::Point2::new(p[0], p[1]))
+            .collect(),
+    )
+}
+
+/// The band's score, when the truth has a band.
+fn score_band(truth: &[FrameRecord], poses: &BTreeMap<u64, &FrameRecord>) -> Option<BandScore> {
+    let mut pegs: Vec<String> = Vec::new();
+    for band in truth.iter().filter_map(|frame| frame.band.as_ref()) {
+        for name in band.pegs_inside.iter().chain(&band.pegs_touched) {
+            if !pegs.contains(name) {
+                pegs.push(name.clone());
+            }
+        }
+    }
+    let mut score = BandScore {
+        frames: 0,
+        tracked: 0,
+        mean_mm: None,
+        hausdorff_mm: None,
+        iou_min: None,
+        peg_states_right: 0.0,
+        within_two_sigma: 0.0,
+    };
+    let (mut means, mut hausdorffs, mut ious) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut peg_checks, mut peg_right, mut points, mut within) = (0usize, 0usize, 0usize, 0usize);
+    for frame in truth {
+        let Some(true_band) = &frame.band else {
+            continue;
+        };
+        score.frames += 1;
+        let Some(band) = poses
+            .get(&frame.frame)
+            .and_then(|record| record.band.as_ref())
+            .filter(|band| band.status == "tracked")
+        else {
+            continue;
+        };
+        score.tracked += 1;
+        let true_loop = band_loop(&true_band.points);
+        let ours = band_loop(&band.points);
+        if let Some(error) = band_shape::shape_error(&ours, &true_loop) {
+            means.push(error.mean_mm);
+            hausdorffs.push(error.hausdorff_mm);
+            ious.push(error.iou);
+        }
+        for (point, covariance) in band.points.iter().zip(&band.covariance) {
+            points += 1;
+            let distance = true_loop.distance_to(&nalgebra::Point2::new(point[0], point[1]));
+            if distance <= 2.0 * covariance[0].max(covariance[2]).sqrt() {
+                within += 1;
+            }
+        }
+        for peg in &pegs {
+            peg_checks += 2;
+            peg_right +=
+                usize::from(band.pegs_inside.contains(peg) == true_band.pegs_inside.contains(peg));
+            peg_right += usize::from(
+                band.pegs_touched.contains(peg) == true_band.pegs_touched.contains(peg),
+            );
+        }
+    }
+    if score.frames == 0 {
+        return None;
+    }
+    score.mean_mm = stats(&means);
+    score.hausdorff_mm = stats(&hausdorffs);
+    score.iou_min = ious.iter().copied().reduce(f64::min);
+    score.peg_states_right = if peg_checks > 0 {
+        peg_right as f64 / peg_checks as f64
+    } else {
+        1.0
+    };
+    score.within_two_sigma = if points > 0 {
+        within as f64 / points as f64
+    } else {
+        0.0
+    };
+    Some(score)
 }
 
 fn target_score(
@@ -305,6 +415,20 @@ impl ScoreReport {
                 cell(score.nees_mean, 2),
                 100.0 * score.nees_under_chi2_95,
                 cell(score.jitter_mm, 3),
+            ));
+        }
+        if let Some(band) = &self.band {
+            out.push_str(&format!(
+                "\nband: tracked {} of {} frames; mean {} mm (max {}), Hausdorff {} mm (max {}), IoU ≥ {}, peg states right {:.1} %, {:.0} % of points within 2σ\n",
+                band.tracked,
+                band.frames,
+                cell(band.mean_mm.as_ref().map(|s| s.median), 3),
+                cell(band.mean_mm.as_ref().map(|s| s.max), 3),
+                cell(band.hausdorff_mm.as_ref().map(|s| s.median), 2),
+                cell(band.hausdorff_mm.as_ref().map(|s| s.max), 2),
+                cell(band.iou_min, 4),
+                100.0 * band.peg_states_right,
+                100.0 * band.within_two_sigma,
             ));
         }
         out

@@ -2,7 +2,7 @@
 //! ChaCha8 stream named by the user's seed, a purpose and an index, so equal
 //! seeds give equal scenes whatever the order frames are rendered in.
 
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// What a random stream is used for.
@@ -18,6 +18,15 @@ pub(crate) enum Purpose {
     Sensor = 4,
     /// Where hand-stuck markers really sit on their squares.
     Placement = 5,
+}
+
+/// A uniform draw in `[low, high]` that tolerates an empty range.
+pub(crate) fn uniform(rng: &mut ChaCha8Rng, (low, high): (f64, f64)) -> f64 {
+    if high > low {
+        rng.gen_range(low..=high)
+    } else {
+        low
+    }
 }
 
 /// The stream for `purpose` and `index` under `seed`.

@@ -51,10 +51,11 @@ use rig::{Dictionary, Intrinsics, TargetGeometry, TargetSpec};
 use crate::band::{inside_polygon, BandPrint, Peg, TautLoop};
 use crate::markers::{MarkerBits, MarkerPrint};
 use crate::material::{MarkerCard, Material};
+use crate::presets::check_psf_sigma;
 use crate::presets::sequence_writer::SequenceWriter;
 use crate::render::{render_rgb, Illumination, RenderSettings};
 use crate::scene::{Extent, PlanarObject, Scene, SceneView};
-use crate::seeding::{stream, Purpose};
+use crate::seeding::{stream, uniform, Purpose};
 use crate::truth::truth_record;
 use crate::{CameraModel, DatasetError, RayMap};
 
@@ -754,24 +755,8 @@ fn validate(options: &BandOptions) -> Result<(), DatasetError> {
             ));
         }
     }
-    if let Some(sigma) = options.psf_sigma_px {
-        if !(0.0..=20.0).contains(&sigma) {
-            return Err(DatasetError::invalid(
-                "psf_sigma_px",
-                format!("{sigma} (0 to 20)"),
-            ));
-        }
-    }
+    check_psf_sigma(options.psf_sigma_px)?;
     Ok(())
-}
-
-/// A uniform draw in `[low, high]` that tolerates an empty range.
-fn uniform(rng: &mut ChaCha8Rng, (low, high): (f64, f64)) -> f64 {
-    if high > low {
-        rng.gen_range(low..=high)
-    } else {
-        low
-    }
 }
 
 /// The camera pose `band_board_from_top` (see the module documentation).

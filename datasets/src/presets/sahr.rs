@@ -41,10 +41,11 @@ use rig::{
 
 use crate::markers::{MarkerBits, MarkerPrint};
 use crate::material::{CharucoPrint, MarkerCard, Material, SmoothNoise};
+use crate::presets::check_psf_sigma;
 use crate::presets::sequence_writer::SequenceWriter;
 use crate::render::{render, Illumination, RenderSettings};
 use crate::scene::{Extent, PlanarObject, Scene, SceneView};
-use crate::seeding::{stream, Purpose};
+use crate::seeding::{stream, uniform, Purpose};
 use crate::truth::{truth_record, visible_markers, TruthFrame};
 use crate::{CameraModel, DatasetError, RayMap};
 
@@ -827,24 +828,8 @@ fn validate(options: &SahrOptions) -> Result<(), DatasetError> {
     if options.image_width < 16 || options.image_height < 16 {
         return Err(DatasetError::invalid("image size", "at least 16×16 pixels"));
     }
-    if let Some(sigma) = options.psf_sigma_px {
-        if !(0.0..=20.0).contains(&sigma) {
-            return Err(DatasetError::invalid(
-                "psf_sigma_px",
-                format!("{sigma} (0 to 20)"),
-            ));
-        }
-    }
+    check_psf_sigma(options.psf_sigma_px)?;
     Ok(())
-}
-
-/// A uniform draw in `[low, high]` that tolerates an empty range.
-fn uniform(rng: &mut ChaCha8Rng, (low, high): (f64, f64)) -> f64 {
-    if high > low {
-        rng.gen_range(low..=high)
-    } else {
-        low
-    }
 }
 
 /// Black and white ink of one print.

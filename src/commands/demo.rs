@@ -36,6 +36,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         absent: 0.1,
         misplace_mm: None,
         misplace_deg: 0.0,
+        tools: 0.0,
     };
     super::render::run(&render)?;
     let poses = args.dir.join("poses.jsonl");

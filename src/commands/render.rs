@@ -58,6 +58,10 @@ pub struct RenderArgs {
     /// With --misplace-mm: largest in-plane turn, degrees.
     #[arg(long, default_value_t = 3.0)]
     pub misplace_deg: f64,
+    /// Band preset: probability per frame that a tool hides part of the band
+    /// (half of it that a second one does too).
+    #[arg(long, default_value_t = 0.3)]
+    pub tools: f64,
 }
 
 impl RenderArgs {
@@ -92,6 +96,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             frames: args.frames,
             seed: args.seed,
             static_camera: args.static_camera,
+            tool_probability: args.tools,
             ..Default::default()
         };
         let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;

@@ -117,13 +117,9 @@ fn band_scene_meets_the_bars(seed: u64) {
         worst_mean <= 0.5 && worst_iou >= 0.98,
         "mean {worst_mean:.3} mm, IoU {worst_iou:.4}"
     );
-    // Known gap (issue 3 asks Hausdorff ≤ 3 mm in every frame with ≤ 20 %
-    // hidden): when a tool hides a stretch round a corner peg in the very
-    // first frames, the bridged stretch can stay ~12 mm inside the corner
-    // (seed 2027, frames 0–1); every other frame is within 2 mm.
-    assert!(
-        within_hausdorff_bar >= 6,
-        "{within_hausdorff_bar} frames within 3 mm Hausdorff (worst {worst_hausdorff:.2} mm)"
+    assert_eq!(
+        within_hausdorff_bar, tracked_frames,
+        "worst Hausdorff {worst_hausdorff:.2} mm"
     );
     assert!(peg_share >= 0.99);
     assert!(coverage >= 0.9);

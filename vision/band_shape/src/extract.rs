@@ -66,9 +66,12 @@ pub fn extract_band(
     if matches!(found, BandOutcome::Tracked(_)) {
         return Ok(found);
     }
-    // Pegs (and tools) cut the ring where the band passes behind them: close
-    // gaps up to one and a half peg widths to find the ring at all; its
-    // centreline is then only the start for following the band's edges.
+    // Pegs (and tools) cut the ring where the band passes behind them. A
+    // closing cannot mend a thin stroke's gap (the round kernel fits in
+    // beside it), so the mask is dilated: both sides grow alike, the
+    // centreline between the grown ring's outlines stays on the band, and
+    // gaps up to the kernel's width join. It is only the start for following
+    // the band's edges.
     let footprint_m = pixel_footprint_m(camera, board_from_camera, band.height_m);
     let widest_m = band
         .pegs
@@ -78,7 +81,7 @@ pub fn extract_band(
     let mut last = found;
     for widths in BRIDGE_PEG_WIDTHS {
         let kernel_px = ((widths * widest_m / footprint_m).ceil() as i32).clamp(3, 121) | 1;
-        let bridged = close(&mask, kernel_px)?;
+        let bridged = morphology(&mask, imgproc::MORPH_DILATE, kernel_px)?;
         last = ring_in_mask(&bridged, camera, board_from_camera, band)?;
         if matches!(last, BandOutcome::Tracked(_)) {
             break;
@@ -191,12 +194,12 @@ pub(crate) fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError
             mask = union;
         }
     }
-    close(&mask, 3)
+    morphology(&mask, imgproc::MORPH_CLOSE, 3)
 }
 
-/// The mask closed (dilated, then eroded) by a `size`-pixel ellipse: gaps
-/// narrower than that are filled, everything else keeps its outline.
-fn close(mask: &Mat, size: i32) -> Result<Mat, BandError> {
+/// The mask dilated, or closed (dilated, then eroded), by a `size`-pixel
+/// ellipse.
+fn morphology(mask: &Mat, operation: i32, size: i32) -> Result<Mat, BandError> {
     let kernel = imgproc::get_structuring_element(
         imgproc::MORPH_ELLIPSE,
         opencv::core::Size::new(size, size),
@@ -207,7 +210,7 @@ fn close(mask: &Mat, size: i32) -> Result<Mat, BandError> {
     imgproc::morphology_ex(
         mask,
         &mut closed,
-        imgproc::MORPH_CLOSE,
+        operation,
         &kernel,
         Point::new(-1, -1),
         1,

@@ -17,6 +17,7 @@ mod closed_loop;
 mod extract;
 mod pegs;
 mod shape_error;
+mod taut_bridge;
 mod taut_loop;
 mod tracker;
 

@@ -13,6 +13,7 @@ use rig::BandSpec;
 use crate::extract::{
     colour_mask, extract_band, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
 };
+use crate::taut_bridge::{taut_bridge, Obstacle};
 use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 
 /// How far a node looks across the band for its edges, metres: the band
@@ -24,6 +25,9 @@ const FIND_FOLLOW_ROUNDS: usize = 3;
 /// A stroke counts as the band when its width is within this factor of the
 /// band's width (tools and reflections are narrower or wider).
 const WIDTH_TOLERANCE: f64 = 0.6;
+/// How far inside a peg's reach a measured centreline point may lie before it
+/// is rejected (a band wrapping a peg lies exactly at the reach).
+const PEG_CONTACT_TOLERANCE_M: f64 = 0.5e-3;
 /// More hidden than this share, and the band is lost rather than guessed.
 const MAX_HIDDEN_SHARE: f64 = 0.3;
 /// A hidden node's standard deviation grows by this share of its distance
@@ -86,7 +90,6 @@ impl BandTracker {
             BandOutcome::Tracked(found) => found,
             lost => return Ok(lost),
         };
-        keep_off_pegs(&mut found.centreline.points_in_board, band);
         // Stretches bridged across a tool or a peg may lie well off the band:
         // follow with a wider search, a few times, as they settle.
         for _ in 0..FIND_FOLLOW_ROUNDS {
@@ -139,14 +142,17 @@ fn follow(
             continue;
         };
         let normal = Vector2::new(-tangent.y, tangent.x);
-        measured.push(edges_midpoint(
+        let midpoint = edges_midpoint(
             nodes[i],
             normal,
             step,
             search_radius_m,
             band.width_m,
             &is_band,
-        ));
+        );
+        // The band cannot pass through a peg: a stroke found there is
+        // something else, and the stretch is bridged round the peg instead.
+        measured.push(midpoint.filter(|point| !inside_a_peg(point, band, footprint_m)));
     }
     let visible = measured.iter().filter(|m| m.is_some()).count();
     let hidden_share = 1.0 - visible as f64 / n.max(1) as f64;
@@ -158,29 +164,7 @@ fn follow(
             ),
         });
     }
-    // Hidden nodes follow the displacement of their nearest measured
-    // neighbours, interpolated along the loop.
-    let mut points = Vec::with_capacity(n);
-    let mut gaps = Vec::with_capacity(n);
-    for i in 0..n {
-        if let Some(point) = measured[i] {
-            points.push(point);
-            gaps.push(0.0);
-            continue;
-        }
-        let (back, back_distance) = nearest_measured(&measured, nodes, i, n - 1);
-        let (ahead, ahead_distance) = nearest_measured(&measured, nodes, i, 1);
-        let displacement = |j: usize| measured[j].map_or(Vector2::zeros(), |m| m - nodes[j]);
-        let total = back_distance + ahead_distance;
-        let weight = if total > 0.0 {
-            back_distance / total
-        } else {
-            0.5
-        };
-        points.push(nodes[i] + displacement(back) * (1.0 - weight) + displacement(ahead) * weight);
-        gaps.push(back_distance.min(ahead_distance));
-    }
-    keep_off_pegs(&mut points, band);
+    let (points, mut gaps) = fill_hidden(nodes, &measured, band);
     let raw = ClosedLoop::counter_clockwise(points.clone());
     let flipped = raw.points_in_board != points;
     if flipped {
@@ -205,19 +189,13 @@ fn follow(
     }))
 }
 
-/// The band cannot pass through a peg: where a hidden stretch was bridged
-/// across a peg's corner, it wraps the peg instead.
-fn keep_off_pegs(points: &mut [Point2<f64>], band: &BandSpec) {
-    for point in points.iter_mut() {
-        for peg in &band.pegs {
-            let reach = peg.radius_m + 0.5 * band.width_m;
-            let offset = *point - peg.centre_in_board;
-            let distance = offset.norm();
-            if distance < reach && distance > 1e-9 {
-                *point = peg.centre_in_board + offset * (reach / distance);
-            }
-        }
-    }
+/// True when `point` lies inside a peg's reach (its radius plus half the
+/// band's width) by more than the measurement's own scatter.
+fn inside_a_peg(point: &Point2<f64>, band: &BandSpec, footprint_m: f64) -> bool {
+    let tolerance = PEG_CONTACT_TOLERANCE_M + footprint_m;
+    band.pegs.iter().any(|peg| {
+        (point - peg.centre_in_board).norm() < peg.radius_m + 0.5 * band.width_m - tolerance
+    })
 }
 
 /// The midpoint of the band's two edges crossing the line `origin + s·normal`
@@ -267,26 +245,118 @@ fn edges_midpoint(
     best.map(|(centre, _)| origin + normal * centre)
 }
 
-/// The nearest measured node from `i` going round by `direction` (1 ahead,
-/// n − 1 back), and its distance along the prior loop.
-fn nearest_measured(
+/// The loop through the measured nodes, each hidden stretch bridged the
+/// way a taut band runs (see [`taut_bridge`]), and for every point its gap:
+/// the distance along the loop to the nearest measured node.
+fn fill_hidden(
+    nodes: &[Point2<f64>],
+    measured: &[Option<Point2<f64>>],
+    band: &BandSpec,
+) -> (Vec<Point2<f64>>, Vec<f64>) {
+    let n = nodes.len();
+    let obstacles: Vec<Obstacle> = band
+        .pegs
+        .iter()
+        .map(|peg| Obstacle {
+            centre: peg.centre_in_board,
+            reach: peg.radius_m + 0.5 * band.width_m,
+        })
+        .collect();
+    // Start the walk at a measured node so every hidden run is whole.
+    let Some(first) = measured.iter().position(Option::is_some) else {
+        return (nodes.to_vec(), vec![0.0; n]);
+    };
+    let mut points = Vec::with_capacity(n);
+    let mut gaps = Vec::with_capacity(n);
+    let mut k = 0;
+    while k < n {
+        let i = (first + k) % n;
+        let Some(point) = measured[i] else {
+            k += 1;
+            continue;
+        };
+        points.push(point);
+        gaps.push(0.0);
+        // The hidden run after node i, up to the next measured node.
+        let mut run = 0;
+        while run + 1 < n && measured[(i + run + 1) % n].is_none() {
+            run += 1;
+        }
+        if run > 0 {
+            let next = (i + run + 1) % n;
+            let end = measured[next].unwrap_or(nodes[next]);
+            let start_heading = heading(measured, nodes, i, n - 1);
+            let end_heading = heading(measured, nodes, next, 1);
+            let mut bridge = vec![point];
+            bridge.extend(taut_bridge(
+                point,
+                start_heading,
+                end,
+                end_heading,
+                &obstacles,
+            ));
+            bridge.push(end);
+            append_with_gaps(&bridge, &mut points, &mut gaps);
+        }
+        k += run + 1;
+    }
+    (points, gaps)
+}
+
+/// The band's travel direction at measured node `i`, from the measured
+/// nodes on the side `direction` (n − 1 behind, 1 ahead) of it: the
+/// straight the band keeps once it is hidden.
+fn heading(
     measured: &[Option<Point2<f64>>],
     nodes: &[Point2<f64>],
     i: usize,
     direction: usize,
-) -> (usize, f64) {
+) -> Vector2<f64> {
+    /// Nodes back along the visible stretch the heading is taken over.
+    const HEADING_NODES: usize = 3;
     let n = nodes.len();
+    let here = measured[i].unwrap_or(nodes[i]);
+    let mut other = None;
     let mut j = i;
-    let mut distance = 0.0;
-    for _ in 0..n {
-        let next = (j + direction) % n;
-        distance += (nodes[next] - nodes[j]).norm();
-        j = next;
-        if measured[j].is_some() {
-            return (j, distance);
+    for _ in 0..HEADING_NODES {
+        j = (j + direction) % n;
+        match measured[j] {
+            Some(point) => other = Some(point),
+            None => break,
         }
     }
-    (i, 0.0)
+    let along = match other {
+        Some(other) if direction == 1 => other - here,
+        Some(other) => here - other,
+        // No measured neighbour: the prior's own tangent.
+        None => nodes[(i + 1) % n] - nodes[(i + n - 1) % n],
+    };
+    along.try_normalize(1e-12).unwrap_or(Vector2::x())
+}
+
+/// Appends the interior points of `bridge` (its first and last are measured
+/// nodes) with their distance along the bridge to the nearer end.
+fn append_with_gaps(bridge: &[Point2<f64>], points: &mut Vec<Point2<f64>>, gaps: &mut Vec<f64>) {
+    let mut along = vec![0.0];
+    for pair in bridge.windows(2) {
+        along.push(along[along.len() - 1] + (pair[1] - pair[0]).norm());
+    }
+    let total = along[along.len() - 1];
+    // Long straight pieces are split so their uncertainty grows smoothly.
+    for (index, pair) in bridge.windows(2).enumerate() {
+        let pieces = ((pair[1] - pair[0]).norm() / NODE_SPACING_M)
+            .ceil()
+            .max(1.0) as usize;
+        for piece in 0..pieces {
+            if index == 0 && piece == 0 {
+                continue; // the measured start, already pushed
+            }
+            let t = piece as f64 / pieces as f64;
+            let distance = along[index] + t * (along[index + 1] - along[index]);
+            points.push(pair[0] + (pair[1] - pair[0]) * t);
+            gaps.push(distance.min(total - distance));
+        }
+    }
 }
 
 /// The gap (distance to the nearest measured node) at arc length `arc` of

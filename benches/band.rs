@@ -98,16 +98,16 @@ fn band(c: &mut Criterion) {
     let spec = spec();
     let mut group = c.benchmark_group("band");
     group.bench_function("find_ring_1280x960", |b| {
-        b.iter(|| extract_band(&image, &camera, &board_from_camera, &spec).expect("band"))
+        b.iter(|| extract_band(&image, &camera, &board_from_camera, &spec, &[]).expect("band"))
     });
     let mut tracker = BandTracker::default();
     tracker
-        .update(&image, &camera, &board_from_camera, &spec)
+        .update(&image, &camera, &board_from_camera, &spec, &[])
         .expect("first frame");
     group.bench_function("follow_1280x960", |b| {
         b.iter(|| {
             tracker
-                .update(&image, &camera, &board_from_camera, &spec)
+                .update(&image, &camera, &board_from_camera, &spec, &[])
                 .expect("band")
         })
     });

@@ -69,7 +69,8 @@ pub mod score;
 mod seeding;
 pub mod truth;
 
-pub use band::{BandPrint, Peg, TautLoop};
+pub use band::{BandPrint, Peg};
+pub use band_shape::TautLoop;
 pub use camera::CameraModel;
 pub use error::DatasetError;
 pub use markers::{MarkerBits, MarkerPrint};

@@ -832,10 +832,11 @@ mod tests {
     /// the card and partly behind the occluder.
     fn band_scene() -> Scene {
         let mut scene = scene();
-        let centreline =
-            crate::band::TautLoop::around(&[[-0.12, -0.08], [0.1, -0.09], [0.05, 0.1]], 0.007)
-                .expect("loop");
-        let bounds = centreline.bounds();
+        let circles = [[-0.12, -0.08], [0.1, -0.09], [0.05, 0.1]]
+            .map(|[x, y]| (nalgebra::Point2::new(x, y), 0.005));
+        let centreline = band_shape::TautLoop::around(&circles, 0.004).expect("loop");
+        let (low, high) = centreline.bounds();
+        let bounds = [low.x, low.y, high.x, high.y];
         let mut band = PlanarObject::new(
             "band",
             Pose::translation(0.0, 0.0, -0.01),

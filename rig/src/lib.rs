@@ -14,6 +14,7 @@
 mod band;
 mod dictionary;
 mod error;
+mod gripper_tips;
 mod intrinsics;
 mod records;
 mod rig_file;
@@ -22,6 +23,7 @@ mod target;
 pub use band::{BandEntry, BandSpec, HsvRange, Peg, PegEntry};
 pub use dictionary::Dictionary;
 pub use error::RigError;
+pub use gripper_tips::{GripperTip, GripperTips, GripperTipsRecord};
 pub use intrinsics::{DistortionModel, Intrinsics};
 pub use records::{BandRecord, FrameRecord, PoseRecord, ShapeErrorRecord};
 pub use rig_file::{CameraEntry, CameraSpec, MarkerEntry, Rig, RigFile, TargetEntry};

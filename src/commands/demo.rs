@@ -37,6 +37,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         misplace_mm: None,
         misplace_deg: 0.0,
         tools: 0.0,
+        red_jaws: false,
     };
     super::render::run(&render)?;
     let poses = args.dir.join("poses.jsonl");
@@ -46,6 +47,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         out: Some(poses.clone()),
         annotate: Some(args.dir.join("annotated")),
         fps: Some(30.0),
+        gripper_tips: None,
+        gripper_tips_tolerance: 0.02,
     };
     super::track::run(&track)?;
     println!("poses of frame 0 (table frame; translation m, rotation xyzw, 1σ mm / deg):");

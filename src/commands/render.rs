@@ -62,6 +62,10 @@ pub struct RenderArgs {
     /// (half of it that a second one does too).
     #[arg(long, default_value_t = 0.3)]
     pub tools: f64,
+    /// Band preset: every tool is a gripper with band-coloured jaws (only
+    /// the gripper tips in gripper_tips.jsonl tell them from the band).
+    #[arg(long)]
+    pub red_jaws: bool,
 }
 
 impl RenderArgs {
@@ -97,6 +101,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             seed: args.seed,
             static_camera: args.static_camera,
             tool_probability: args.tools,
+            band_coloured_jaws: args.red_jaws,
             ..Default::default()
         };
         let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;

@@ -33,6 +33,14 @@ pub struct TrackArgs {
     /// Frame rate of image folders, for stamps (default: stamp = frame index).
     #[arg(long)]
     pub fps: Option<f64>,
+    /// The robots' gripper tips from their kinematics (JSON Lines, one line
+    /// per stamp: `{"stamp": s, "tips": [{"frame", "position", "radius"}]}`):
+    /// the band is not measured where they hold or hide it.
+    #[arg(long)]
+    pub gripper_tips: Option<PathBuf>,
+    /// Largest stamp difference between a frame and its gripper tips, s.
+    #[arg(long, default_value_t = 0.02)]
+    pub gripper_tips_tolerance: f64,
 }
 
 /// What a run did, for the caller's summary.
@@ -65,6 +73,11 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
             );
         }
     }
+    let gripper_tips = args
+        .gripper_tips
+        .as_deref()
+        .map(rig::GripperTips::load)
+        .transpose()?;
     let mut inputs = open_inputs(&args.inputs, args.fps)?;
     let mut tracker = RigTracker::new(rig, DetectorParams::default())?;
     let mut writer: Box<dyn Write> = match &args.out {
@@ -109,7 +122,25 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
             .iter()
             .map(|(camera, image)| (camera.clone(), image))
             .collect();
-        let tracked = tracker.track(set.index, set.stamp_secs, &borrowed);
+        let tips = match &gripper_tips {
+            Some(file) => match file.at(set.stamp_secs, args.gripper_tips_tolerance) {
+                Some(tips) => tips,
+                None => {
+                    bar.suspend(|| {
+                        eprintln!(
+                            "warning: frame {}: no gripper tips within {} s of stamp {} in {}; the band is measured without them",
+                            set.index,
+                            args.gripper_tips_tolerance,
+                            set.stamp_secs,
+                            file.path.display()
+                        )
+                    });
+                    &[]
+                }
+            },
+            None => &[],
+        };
+        let tracked = tracker.track_with_gripper_tips(set.index, set.stamp_secs, &borrowed, tips);
         for warning in &tracked.warnings {
             bar.suspend(|| eprintln!("warning: frame {}: {warning}", set.index));
         }

@@ -3,10 +3,13 @@
 
 use band_shape::{
     pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, BandTracker, ClosedLoop,
+    HiddenDisc,
 };
 use charuco::TargetOutcome;
+use geometry::{unit_quaternion_from_xyzw, Pose};
+use nalgebra::{Point2, Point3, Translation3};
 use opencv::core::Mat;
-use rig::{BandRecord, BandSpec, Rig, ShapeErrorRecord};
+use rig::{BandRecord, BandSpec, GripperTip, PoseRecord, Rig, ShapeErrorRecord};
 
 use crate::tracker::{CameraView, FrameWarning};
 
@@ -20,6 +23,7 @@ pub const TARGET_HAUSDORFF_MM: f64 = 3.0;
 
 /// The band member of one frame; `tracker` carries the band's shape from
 /// frame to frame.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn band_record(
     tracker: &mut BandTracker,
     rig: &Rig,
@@ -27,6 +31,8 @@ pub(crate) fn band_record(
     views: &[CameraView],
     images: &[(String, &Mat)],
     camera_model: Option<&geometry::CameraModel>,
+    tips: &[GripperTip],
+    poses: &[PoseRecord],
     warnings: &mut Vec<FrameWarning>,
 ) -> BandRecord {
     let camera = rig.cameras[band.camera].name.clone();
@@ -60,7 +66,27 @@ pub(crate) fn band_record(
         return lost(format!("the band camera does not see {board:?}"), warnings);
     };
     let board_from_camera = board_estimate.camera_from_target.pose.inverse();
-    let estimate = match tracker.update(image, camera_model, &board_from_camera, band) {
+    let placement = TipPlacement {
+        rig,
+        board_from_camera: &board_from_camera,
+        reference_from_camera: view.reference_from_camera.as_ref().map(|p| &p.pose),
+        poses,
+    };
+    let hidden: Vec<HiddenDisc> = tips
+        .iter()
+        .filter_map(|tip| match placement.hidden_disc(tip, band) {
+            Ok(disc) => Some(disc),
+            Err(reason) => {
+                warnings.push(FrameWarning {
+                    camera: Some(camera.clone()),
+                    target: Some("band".into()),
+                    message: format!("gripper tip in {:?} not masked: {reason}", tip.frame),
+                });
+                None
+            }
+        })
+        .collect();
+    let estimate = match tracker.update(image, camera_model, &board_from_camera, band, &hidden) {
         Ok(BandOutcome::Tracked(estimate)) => estimate,
         Ok(BandOutcome::Lost { reason }) => return lost(reason, warnings),
         Err(error) => return lost(error.to_string(), warnings),
@@ -90,6 +116,62 @@ pub(crate) fn band_record(
         target_reached,
         shape_error: shape,
     }
+}
+
+/// What places a gripper tip on the band's plane this frame.
+struct TipPlacement<'a> {
+    rig: &'a Rig,
+    board_from_camera: &'a Pose,
+    reference_from_camera: Option<&'a Pose>,
+    poses: &'a [PoseRecord],
+}
+
+impl TipPlacement<'_> {
+    /// The disc of the band's plane the tip's sphere hides from the band
+    /// camera: its shadow along the camera's rays (or the sphere's own
+    /// size where the tip is below the plane, pressing the band).
+    fn hidden_disc(&self, tip: &GripperTip, band: &BandSpec) -> Result<HiddenDisc, String> {
+        let board_name = &self.rig.targets[band.board].name;
+        let tip_in_frame = Point3::from(tip.position);
+        let tip_in_board = if &tip.frame == board_name {
+            tip_in_frame
+        } else {
+            let Some(reference_from_camera) = self.reference_from_camera else {
+                return Err("the band camera is not placed in the reference frame".into());
+            };
+            let board_from_reference = self.board_from_camera * reference_from_camera.inverse();
+            let reference_from_frame = if tip.frame == self.rig.reference {
+                Pose::identity()
+            } else {
+                let Some(record) = self.poses.iter().find(|p| p.child == tip.frame) else {
+                    return Err(format!("no pose of {:?} in this frame", tip.frame));
+                };
+                pose_of(record)?
+            };
+            board_from_reference * reference_from_frame * tip_in_frame
+        };
+        let camera_in_board = Point3::from(self.board_from_camera.translation.vector);
+        let ray = tip_in_board - camera_in_board;
+        if ray.z.abs() < 1e-9 {
+            return Err("the tip is level with the camera".into());
+        }
+        let scale = (band.height_m - camera_in_board.z) / ray.z;
+        if scale <= 0.0 {
+            return Err("the tip is behind the band camera".into());
+        }
+        let on_plane = camera_in_board + ray * scale;
+        Ok(HiddenDisc {
+            centre_in_board: Point2::new(on_plane.x, on_plane.y),
+            radius_m: tip.radius * scale.max(1.0),
+        })
+    }
+}
+
+fn pose_of(record: &PoseRecord) -> Result<Pose, String> {
+    let rotation = unit_quaternion_from_xyzw(record.rotation)
+        .ok_or_else(|| format!("the pose of {:?} has no valid rotation", record.child))?;
+    let [x, y, z] = record.translation;
+    Ok(Pose::from_parts(Translation3::new(x, y, z), rotation))
 }
 
 fn target_comparison(

@@ -156,6 +156,18 @@ impl RigTracker {
         stamp_secs: f64,
         images: &[(String, &Mat)],
     ) -> TrackedFrame {
+        self.track_with_gripper_tips(frame, stamp_secs, images, &[])
+    }
+
+    /// [`RigTracker::track`], with the robots' gripper tips at this stamp
+    /// (from their kinematics): the band is not measured where they are.
+    pub fn track_with_gripper_tips(
+        &mut self,
+        frame: u64,
+        stamp_secs: f64,
+        images: &[(String, &Mat)],
+        gripper_tips: &[rig::GripperTip],
+    ) -> TrackedFrame {
         let mut warnings = Vec::new();
         let mut views = Vec::new();
         for (camera, image) in images {
@@ -212,6 +224,8 @@ impl RigTracker {
                 &views,
                 images,
                 camera_model,
+                gripper_tips,
+                &record.poses,
                 &mut warnings,
             ));
         }

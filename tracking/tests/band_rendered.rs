@@ -25,17 +25,41 @@ fn bgr(image: &image::RgbImage) -> Mat {
 #[test]
 fn rendered_band_scenes_meet_the_band_bars() {
     for seed in [4711, 2027] {
-        band_scene_meets_the_bars(seed);
+        let options = BandOptions {
+            frames: 8,
+            seed,
+            ..BandOptions::default()
+        };
+        let worst = band_scene_meets_the_bars(&options, TipsGiven::No);
+        assert!(worst <= 3.0, "seed {seed}: worst Hausdorff {worst:.2} mm");
     }
 }
 
-fn band_scene_meets_the_bars(seed: u64) {
+/// Grippers whose jaws have the band's colour: only the tips from the
+/// robots' kinematics tell them from the band.
+#[test]
+fn band_coloured_gripper_jaws_are_masked_by_the_gripper_tips() {
     let options = BandOptions {
         frames: 8,
-        seed,
+        seed: 98,
+        tool_probability: 1.0,
+        band_coloured_jaws: true,
         ..BandOptions::default()
     };
-    let renderer = BandRenderer::new(&options).unwrap();
+    let masked = band_scene_meets_the_bars(&options, TipsGiven::Yes);
+    assert!(masked <= 3.0, "worst Hausdorff {masked:.2} mm");
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum TipsGiven {
+    Yes,
+    No,
+}
+
+/// Tracks the scene, asserts the bars and returns the worst Hausdorff, mm.
+fn band_scene_meets_the_bars(options: &BandOptions, tips_given: TipsGiven) -> f64 {
+    let seed = options.seed;
+    let renderer = BandRenderer::new(options).unwrap();
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("rig.toml"), renderer.rig_toml()).unwrap();
     renderer
@@ -50,12 +74,20 @@ fn band_scene_meets_the_bars(seed: u64) {
     let mut worst_mean: f64 = 0.0;
     let mut worst_hausdorff: f64 = 0.0;
     let mut worst_iou: f64 = 1.0;
-    let mut within_hausdorff_bar = 0;
     for frame in 0..u64::from(options.frames) {
         let rendered = renderer.render_frame(frame).unwrap();
         let truth = &rendered.truth;
         let image = bgr(&rendered.image);
-        let result = tracker.track(frame, frame as f64, &[("top".to_string(), &image)]);
+        let tips = match tips_given {
+            TipsGiven::Yes => rendered.setup.tool_tips.clone(),
+            TipsGiven::No => Vec::new(),
+        };
+        let result = tracker.track_with_gripper_tips(
+            frame,
+            frame as f64,
+            &[("top".to_string(), &image)],
+            &tips,
+        );
         let band = result.record.band.unwrap();
         if band.status != "tracked" {
             eprintln!(
@@ -101,7 +133,6 @@ fn band_scene_meets_the_bars(seed: u64) {
         );
         worst_mean = worst_mean.max(error.mean_mm);
         worst_hausdorff = worst_hausdorff.max(error.hausdorff_mm);
-        within_hausdorff_bar += usize::from(error.hausdorff_mm <= 3.0);
         worst_iou = worst_iou.min(error.iou);
     }
     let peg_share = peg_right as f64 / peg_checks.max(1) as f64;
@@ -117,10 +148,7 @@ fn band_scene_meets_the_bars(seed: u64) {
         worst_mean <= 0.5 && worst_iou >= 0.98,
         "mean {worst_mean:.3} mm, IoU {worst_iou:.4}"
     );
-    assert_eq!(
-        within_hausdorff_bar, tracked_frames,
-        "worst Hausdorff {worst_hausdorff:.2} mm"
-    );
     assert!(peg_share >= 0.99);
     assert!(coverage >= 0.9);
+    worst_hausdorff
 }

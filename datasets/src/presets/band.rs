@@ -11,7 +11,7 @@
 //! camera. The markers' white cards lie in z = 0; the white board 0.3 mm
 //! below; the table 15 mm below. Pegs stand on the board; the band's
 //! centreline lies at z = `band_height_m` and is the taut loop of
-//! [`crate::band::TautLoop`] around the frame's target pegs, at distance
+//! [`band_shape::TautLoop`] around the frame's target pegs, at distance
 //! `peg radius + width / 2` from their axes.
 //!
 //! # Pegs: the approximation
@@ -43,12 +43,12 @@ use std::path::{Path, PathBuf};
 
 use geometry::Pose;
 use image::RgbImage;
-use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use rig::{Dictionary, Intrinsics, TargetGeometry, TargetSpec};
+use rig::{Dictionary, GripperTip, GripperTipsRecord, Intrinsics, TargetGeometry, TargetSpec};
 
-use crate::band::{inside_polygon, BandPrint, Peg, TautLoop};
+use crate::band::{inside_polygon, BandPrint, Peg};
 use crate::markers::{MarkerBits, MarkerPrint};
 use crate::material::{MarkerCard, Material};
 use crate::presets::check_psf_sigma;
@@ -58,6 +58,7 @@ use crate::scene::{Extent, PlanarObject, Scene, SceneView};
 use crate::seeding::{stream, uniform, Purpose};
 use crate::truth::truth_record;
 use crate::{CameraModel, DatasetError, RayMap};
+use band_shape::TautLoop;
 
 /// The camera's name in the rig.
 pub const TOP_CAMERA: &str = "top";
@@ -125,6 +126,9 @@ pub struct BandOptions {
     /// Per frame, the probability that a tool hides part of the band (and,
     /// independently, half of it that a second tool does).
     pub tool_probability: f64,
+    /// Every tool is a gripper whose jaws have the band's colour (rubber
+    /// pads): only the gripper tips from kinematics tell them apart.
+    pub band_coloured_jaws: bool,
     /// Supersamples per axis of pixels where outlines cross (band edges).
     pub edge_samples_per_axis: u32,
     /// The Gaussian PSF's σ in pixels; `None` draws it in [0.6, 1.1] per
@@ -196,6 +200,7 @@ impl Default for BandOptions {
             shapes: default_shapes(),
             frames_per_shape: 2,
             tool_probability: 0.3,
+            band_coloured_jaws: false,
             edge_samples_per_axis: 8,
             psf_sigma_px: None,
             sensor_noise: true,
@@ -220,6 +225,10 @@ pub struct BandFrameSetup {
     pub band_object: usize,
     /// Number of tools in the scene.
     pub tools: u32,
+    /// Each tool's tip as the robot's kinematics would give it: a sphere
+    /// round the tool's working end (the gripper's jaws, the tweezers'
+    /// points), in the band board's frame.
+    pub tool_tips: Vec<GripperTip>,
     /// Lighting, blur, noise and sampling of the frame.
     pub settings: RenderSettings,
 }
@@ -494,26 +503,23 @@ impl BandRenderer {
 
         // The band.
         let shape = self.shape_of(frame).to_vec();
-        let centres: Vec<[f64; 2]> = shape
+        let circles: Vec<(Point2<f64>, f64)> = shape
             .iter()
             .map(|name| {
                 options
                     .pegs
                     .iter()
                     .find(|peg| &peg.name == name)
-                    .map(|peg| peg.center)
+                    .map(|peg| (Point2::new(peg.center[0], peg.center[1]), peg.radius))
                     .ok_or_else(|| DatasetError::invalid("band shape", format!("no peg {name}")))
             })
             .collect::<Result<_, _>>()?;
-        let radius = shape
-            .iter()
-            .filter_map(|name| options.pegs.iter().find(|peg| &peg.name == name))
-            .map(|peg| peg.radius)
-            .fold(0.0, f64::max);
         let half_width = options.band_width_m / 2.0;
-        let centreline = TautLoop::around(&centres, radius + half_width)?;
+        let centreline = TautLoop::around(&circles, options.band_width_m)
+            .map_err(|error| DatasetError::invalid("band shape", error.to_string()))?;
         let shape: Vec<String> = centreline.order.iter().map(|&i| shape[i].clone()).collect();
-        let bounds = centreline.bounds();
+        let (low, high) = centreline.bounds();
+        let bounds = [low.x, low.y, high.x, high.y];
         let margin = half_width + 1e-3;
         let band_albedo: f32 = rng.gen_range(0.7..0.8);
         let mut band = PlanarObject::new(
@@ -529,13 +535,15 @@ impl BandRenderer {
                 albedo: band_albedo,
             })),
         );
-        band.color = [1.0, rng.gen_range(0.07..0.12), rng.gen_range(0.07..0.12)];
+        let band_color = [1.0, rng.gen_range(0.07..0.12), rng.gen_range(0.07..0.12)];
+        band.color = band_color;
         let band_object = objects.len();
         objects.push(band);
 
         // Tools.
         let samples = centreline.sample(0.005);
         let mut tools = 0;
+        let mut tool_tips = Vec::new();
         for k in 0..2 {
             let probability = if k == 0 {
                 options.tool_probability
@@ -546,7 +554,11 @@ impl BandRenderer {
             let point = samples[rng.gen_range(0..samples.len())];
             let height = rng.gen_range(0.04..0.08);
             let yaw = rng.gen_range(0.0..2.0 * PI);
-            let kind = rng.gen_range(0..2u32);
+            let kind = if options.band_coloured_jaws {
+                rng.gen_range(0..2u32).max(1)
+            } else {
+                rng.gen_range(0..2u32)
+            };
             let metallic = rng.gen_bool(0.5);
             let albedo = if metallic {
                 rng.gen_range(0.35f32..0.55)
@@ -562,7 +574,17 @@ impl BandRenderer {
                 continue;
             }
             let position = target + to_camera * ((height - options.band_height_m) / to_camera.z);
-            objects.extend(tool_objects(kind, &position, yaw, albedo, tools));
+            let mut parts = tool_objects(kind, &position, yaw, albedo, tools);
+            if options.band_coloured_jaws {
+                for part in parts.iter_mut().filter(|part| part.label.contains("jaw")) {
+                    part.color = band_color;
+                    part.material = Material::Uniform {
+                        albedo: band_albedo,
+                    };
+                }
+            }
+            objects.extend(parts);
+            tool_tips.push(tool_tip(kind, &position, yaw));
             tools += 1;
         }
 
@@ -606,6 +628,7 @@ impl BandRenderer {
             centreline,
             band_object,
             tools,
+            tool_tips,
             settings,
         })
     }
@@ -613,7 +636,12 @@ impl BandRenderer {
     /// The truth of a frame.
     pub fn truth(&self, setup: &BandFrameSetup) -> BandTruth {
         let options = &self.options;
-        let centreline = setup.centreline.sample(TRUTH_SPACING_M);
+        let centreline: Vec<[f64; 2]> = setup
+            .centreline
+            .sample(TRUTH_SPACING_M)
+            .iter()
+            .map(|p| [p.x, p.y])
+            .collect();
         let view = SceneView::new(&setup.scene, &setup.board_from_top);
         let top_from_board = setup.board_from_top.inverse();
         let visible: Vec<bool> = centreline
@@ -672,7 +700,8 @@ impl BandRenderer {
 }
 
 /// Writes a sequence: `out_dir/frames/000000.png …` (RGB), `rig.toml`,
-/// `top.yaml` and `truth_band.jsonl` (one [`BandTruth::to_json`] per line).
+/// `top.yaml`, `truth_band.jsonl` (one [`BandTruth::to_json`] per line) and
+/// `gripper_tips.jsonl` (the tools' tips, as robot kinematics would give them).
 pub fn write_band_scene(
     out_dir: &Path,
     options: &BandOptions,
@@ -686,8 +715,19 @@ pub fn write_band_scene(
     })?;
     let intrinsics_path = out_dir.join(format!("{TOP_CAMERA}.yaml"));
     renderer.intrinsics().write_opencv_yaml(&intrinsics_path)?;
+    let tips_path = out_dir.join("gripper_tips.jsonl");
+    let mut tips = String::new();
     for frame in 0..u64::from(options.frames) {
         let rendered = renderer.render_frame(frame)?;
+        let record = GripperTipsRecord {
+            stamp: frame as f64,
+            tips: rendered.setup.tool_tips.clone(),
+        };
+        tips.push_str(
+            &serde_json::to_string(&record)
+                .map_err(|error| DatasetError::invalid("gripper tips", error.to_string()))?,
+        );
+        tips.push('\n');
         sequence.write(
             frame,
             &rendered.image,
@@ -695,6 +735,10 @@ pub fn write_band_scene(
         )?;
     }
     let (truth_path, frame_paths) = sequence.finish()?;
+    std::fs::write(&tips_path, tips).map_err(|source| DatasetError::Write {
+        path: tips_path.clone(),
+        source,
+    })?;
     Ok(BandSceneSummary {
         rig_path,
         intrinsics_path,
@@ -833,6 +877,27 @@ fn peg_objects(peg: &Peg, camera_centre: &Vector3<f64>) -> Vec<PlanarObject> {
         },
     );
     vec![top, foot, side]
+}
+
+/// The sphere round a tool's working end (see [`tool_objects`]): the two
+/// jaws of a gripper, the converging points of tweezers.
+fn tool_tip(kind: u32, tip: &Vector3<f64>, yaw: f64) -> GripperTip {
+    // Offset of the working end's centre from `tip` and its radius, metres.
+    let (offset, radius) = if kind == 0 {
+        ([0.02, 0.002], 0.025)
+    } else {
+        ([0.0, 0.01], 0.022)
+    };
+    let (c, s) = (yaw.cos(), yaw.sin());
+    GripperTip {
+        frame: BAND_BOARD.into(),
+        position: [
+            tip.x + c * offset[0] - s * offset[1],
+            tip.y + s * offset[0] + c * offset[1],
+            tip.z,
+        ],
+        radius,
+    }
 }
 
 /// A tool whose tip is at `tip` (board frame): tweezers (`kind` 0: two

@@ -9,6 +9,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use rig::BandSpec;
 
+use crate::hidden::{blank_hidden, HiddenDisc};
 use crate::ClosedLoop;
 
 /// Spacing of the reported centreline, metres (the contract allows 5 mm).
@@ -54,14 +55,16 @@ pub enum BandOutcome {
 }
 
 /// Finds the band in a BGR image of the band camera, given the pose of the
-/// board in that camera (`board_from_camera`).
+/// board in that camera (`board_from_camera`), ignoring the `hidden` discs.
 pub fn extract_band(
     image: &Mat,
     camera: &CameraModel,
     board_from_camera: &Pose,
     band: &BandSpec,
+    hidden: &[HiddenDisc],
 ) -> Result<BandOutcome, BandError> {
-    let mask = colour_mask(image, band)?;
+    let mut mask = colour_mask(image, band)?;
+    blank_hidden(&mut mask, camera, board_from_camera, band.height_m, hidden)?;
     let found = ring_in_mask(&mask, camera, board_from_camera, band)?;
     if matches!(found, BandOutcome::Tracked(_)) {
         return Ok(found);

@@ -15,6 +15,7 @@
 
 mod closed_loop;
 mod extract;
+mod hidden;
 mod pegs;
 mod shape_error;
 mod taut_bridge;
@@ -23,7 +24,8 @@ mod tracker;
 
 pub use closed_loop::ClosedLoop;
 pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};
+pub use hidden::HiddenDisc;
 pub use pegs::{pegs_inside, pegs_touched};
 pub use shape_error::{shape_error, ShapeError};
-pub use taut_loop::{taut_loop, TautLoopError};
+pub use taut_loop::{taut_loop, LoopPiece, TautLoop, TautLoopError};
 pub use tracker::BandTracker;

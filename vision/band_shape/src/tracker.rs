@@ -13,6 +13,7 @@ use rig::BandSpec;
 use crate::extract::{
     colour_mask, extract_band, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
 };
+use crate::hidden::HiddenDisc;
 use crate::taut_bridge::{taut_bridge, Obstacle};
 use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 
@@ -41,13 +42,15 @@ pub struct BandTracker {
 }
 
 impl BandTracker {
-    /// The band in this frame, from the last loop when there is one.
+    /// The band in this frame, from the last loop when there is one;
+    /// nothing inside the `hidden` discs is measured.
     pub fn update(
         &mut self,
         image: &Mat,
         camera: &CameraModel,
         board_from_camera: &Pose,
         band: &BandSpec,
+        hidden: &[HiddenDisc],
     ) -> Result<BandOutcome, BandError> {
         let outcome = match &self.prior {
             Some(prior) => match follow(
@@ -56,16 +59,17 @@ impl BandTracker {
                 camera,
                 board_from_camera,
                 band,
+                hidden,
                 SEARCH_RADIUS_M,
             )? {
                 tracked @ BandOutcome::Tracked(_) => tracked,
                 // The band may have jumped: look for the whole ring.
-                lost => match self.find(image, camera, board_from_camera, band)? {
+                lost => match self.find(image, camera, board_from_camera, band, hidden)? {
                     tracked @ BandOutcome::Tracked(_) => tracked,
                     BandOutcome::Lost { .. } => lost,
                 },
             },
-            None => self.find(image, camera, board_from_camera, band)?,
+            None => self.find(image, camera, board_from_camera, band, hidden)?,
         };
         self.prior = match &outcome {
             BandOutcome::Tracked(estimate) => Some(estimate.centreline.clone()),
@@ -85,8 +89,9 @@ impl BandTracker {
         camera: &CameraModel,
         board_from_camera: &Pose,
         band: &BandSpec,
+        hidden: &[HiddenDisc],
     ) -> Result<BandOutcome, BandError> {
-        let mut found = match extract_band(image, camera, board_from_camera, band)? {
+        let mut found = match extract_band(image, camera, board_from_camera, band, hidden)? {
             BandOutcome::Tracked(found) => found,
             lost => return Ok(lost),
         };
@@ -99,6 +104,7 @@ impl BandTracker {
                 camera,
                 board_from_camera,
                 band,
+                hidden,
                 FIND_SEARCH_RADIUS_M,
             )? {
                 BandOutcome::Tracked(better) => found = better,
@@ -115,6 +121,7 @@ fn follow(
     camera: &CameraModel,
     board_from_camera: &Pose,
     band: &BandSpec,
+    hidden: &[HiddenDisc],
     search_radius_m: f64,
 ) -> Result<BandOutcome, BandError> {
     let mask = colour_mask(image, band)?;
@@ -152,7 +159,13 @@ fn follow(
         );
         // The band cannot pass through a peg: a stroke found there is
         // something else, and the stretch is bridged round the peg instead.
-        measured.push(midpoint.filter(|point| !inside_a_peg(point, band, footprint_m)));
+        let held = |point: &Point2<f64>| hidden.iter().any(|disc| disc.covers(point));
+        if held(&nodes[i]) {
+            measured.push(None);
+            continue;
+        }
+        measured
+            .push(midpoint.filter(|point| !inside_a_peg(point, band, footprint_m) && !held(point)));
     }
     let visible = measured.iter().filter(|m| m.is_some()).count();
     let hidden_share = 1.0 - visible as f64 / n.max(1) as f64;

@@ -122,7 +122,7 @@ fn centreline_of_a_drawn_band_lies_within_a_quarter_millimetre_of_the_truth() {
     let pose = board_from_camera();
     let image = draw(&truth, &camera, &pose);
 
-    let BandOutcome::Tracked(estimate) = extract_band(&image, &camera, &pose, &spec).unwrap()
+    let BandOutcome::Tracked(estimate) = extract_band(&image, &camera, &pose, &spec, &[]).unwrap()
     else {
         panic!("band lost");
     };
@@ -191,7 +191,7 @@ fn a_band_cut_by_a_tool_is_reported_lost_not_guessed() {
         0,
     )
     .unwrap();
-    let outcome = extract_band(&image, &camera, &pose, &spec).unwrap();
+    let outcome = extract_band(&image, &camera, &pose, &spec, &[]).unwrap();
     assert!(matches!(outcome, BandOutcome::Lost { .. }), "{outcome:?}");
 }
 
@@ -228,13 +228,15 @@ fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
     };
     let mut tracker = band_shape::BandTracker::default();
     assert!(matches!(
-        tracker.update(&clean, &camera, &pose, &spec).unwrap(),
+        tracker.update(&clean, &camera, &pose, &spec, &[]).unwrap(),
         BandOutcome::Tracked(_)
     ));
 
     // A tweezer across one side: about a tenth of the band hidden.
     let occluded = with_tool(opencv::core::Rect::new(560, 0, 60, 960));
-    let BandOutcome::Tracked(estimate) = tracker.update(&occluded, &camera, &pose, &spec).unwrap()
+    let BandOutcome::Tracked(estimate) = tracker
+        .update(&occluded, &camera, &pose, &spec, &[])
+        .unwrap()
     else {
         panic!("a tenth hidden must still be tracked");
     };
@@ -280,11 +282,12 @@ fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
     // Most of the band hidden: lost, not guessed.
     let hidden = with_tool(opencv::core::Rect::new(0, 0, 1280, 500));
     assert!(matches!(
-        tracker.update(&hidden, &camera, &pose, &spec).unwrap(),
+        tracker.update(&hidden, &camera, &pose, &spec, &[]).unwrap(),
         BandOutcome::Lost { .. }
     ));
     // Back in view: found again.
-    let BandOutcome::Tracked(again) = tracker.update(&clean, &camera, &pose, &spec).unwrap() else {
+    let BandOutcome::Tracked(again) = tracker.update(&clean, &camera, &pose, &spec, &[]).unwrap()
+    else {
         panic!("recovers when the band reappears");
     };
     assert!(shape_error(&again.centreline, &truth).unwrap().mean_mm < 0.3);

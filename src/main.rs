@@ -29,6 +29,12 @@ enum Command {
     Survey(commands::survey::SurveyArgs),
     /// Render, track and score the embedded default scene (the demo).
     Demo(commands::demo::DemoArgs),
+    /// Write every target of a rig as SVG and PDF pages to print at 1:1.
+    Print(commands::print::PrintArgs),
+    /// The transform between two frames from 3+ features located in both.
+    Register(commands::register::RegisterArgs),
+    /// Move a taught trajectory between the robot's and a board's frame.
+    Retarget(commands::retarget::RetargetArgs),
 }
 
 fn main() -> ExitCode {
@@ -39,6 +45,9 @@ fn main() -> ExitCode {
         Command::Score(args) => commands::score::run(&args).map(|_| ()),
         Command::Survey(args) => commands::survey::run(&args),
         Command::Demo(args) => commands::demo::run(&args),
+        Command::Print(args) => commands::print::run(&args),
+        Command::Register(args) => commands::register::run(&args),
+        Command::Retarget(args) => commands::retarget::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

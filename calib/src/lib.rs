@@ -8,7 +8,13 @@
 //!   surveyed marker centres without scale (Kabsch): the contract's rule.
 
 mod error;
+pub mod printable;
+pub mod registration;
 mod survey;
 
 pub use error::CalibError;
+pub use registration::{
+    deproject, register, PointResidual, Registration, RegistrationOptions, RegistrationWarning,
+    ScaleMode,
+};
 pub use survey::{survey_markers, MarkerSurvey, SurveyResult, SurveyView};

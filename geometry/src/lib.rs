@@ -22,10 +22,10 @@ pub use camera::CameraModel;
 pub use covariance::{nees, PoseWithCovariance};
 pub use fusion::fuse_information_weighted;
 pub use pose::{
-    perturb, pose_error, pose_from_rotation_translation, quaternion_xyzw, rotation_error_rad, skew,
-    translation_error_m, unit_quaternion_from_xyzw,
+    perturb, point_jacobian, pose_error, pose_from_rotation_translation, quaternion_xyzw,
+    rotation_error_rad, skew, translation_error_m, unit_quaternion_from_xyzw,
 };
-pub use rigid_fit::rigid_fit;
+pub use rigid_fit::{rigid_fit, rigid_fit_covariance, similarity_fit_covariance, similarity_scale};
 
 /// A rigid transform `parent_from_child`.
 pub type Pose = nalgebra::Isometry3<f64>;

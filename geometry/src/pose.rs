@@ -1,6 +1,8 @@
 //! Pose algebra in the contract's perturbation convention.
 
-use nalgebra::{Matrix3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{
+    Matrix3, Matrix3x6, Point3, Quaternion, Rotation3, Translation3, UnitQuaternion, Vector3,
+};
 
 use crate::{Pose, Tangent6};
 
@@ -33,6 +35,21 @@ pub fn pose_error(truth: &Pose, estimate: &Pose) -> Tangent6 {
         delta_rotation.y,
         delta_rotation.z,
     )
+}
+
+/// The Jacobian of a transformed point with respect to a perturbation of the
+/// pose: with `p = parent_from_child · point_in_child`, perturbing the pose by
+/// `δ = (δt, δθ)` moves the point by `[I, −[R·point]×] δ` to first order.
+pub fn point_jacobian(parent_from_child: &Pose, point_in_child: &Point3<f64>) -> Matrix3x6<f64> {
+    let rotated = parent_from_child.rotation * point_in_child.coords;
+    let mut jacobian = Matrix3x6::zeros();
+    jacobian
+        .fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&Matrix3::identity());
+    jacobian
+        .fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(-skew(&rotated)));
+    jacobian
 }
 
 /// Distance between the two translations, metres.
@@ -98,6 +115,23 @@ mod tests {
         let back = unit_quaternion_from_xyzw(xyzw).expect("unit quaternion");
         assert!(back.angle_to(&pose.rotation) < 1e-12);
         assert!(unit_quaternion_from_xyzw([0.0; 4]).is_none());
+    }
+
+    #[test]
+    fn point_jacobian_matches_finite_differences() {
+        let pose = some_pose();
+        let point = Point3::new(0.2, -0.4, 0.7);
+        let jacobian = point_jacobian(&pose, &point);
+        for axis in 0..6 {
+            let mut delta = Tangent6::zeros();
+            delta[axis] = 1e-6;
+            let numeric =
+                (perturb(&pose, &delta) * point - perturb(&pose, &(-delta)) * point) / 2e-6;
+            assert!(
+                (numeric - jacobian.column(axis)).norm() < 1e-8,
+                "axis {axis}"
+            );
+        }
     }
 
     #[test]

@@ -1,7 +1,10 @@
 //! One module per subcommand.
 
 pub mod demo;
+pub mod print;
+pub mod register;
 pub mod render;
+pub mod retarget;
 pub mod score;
 pub mod survey;
 pub mod track;

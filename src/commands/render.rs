@@ -15,6 +15,9 @@ pub enum Preset {
     /// The rubber-band task's top-camera scene: band board, pegs, a red band
     /// round changing pegs, occluding tools (writes truth_band.jsonl).
     Band,
+    /// Views of a 9×7 ChArUco board (`board`) for intrinsics calibration,
+    /// reaching every part of the image; cam.yaml holds the true intrinsics.
+    Calibration,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -95,6 +98,27 @@ impl RenderArgs {
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
+    if let Preset::Calibration = args.preset {
+        use datasets::presets::calibration::{
+            calibration_board, write_calibration_scene, CalibrationOptions,
+        };
+        let options = CalibrationOptions {
+            frames: args.frames,
+            seed: args.seed,
+            distortion: args.distortion,
+            board: calibration_board(args.options()?.layout),
+            ..Default::default()
+        };
+        let summary = write_calibration_scene(&args.out, &options)?;
+        eprintln!(
+            "rendered {} calibration frames: {} (rig {}, true intrinsics {})",
+            summary.frame_paths.len(),
+            args.out.join("frames").display(),
+            summary.rig_path.display(),
+            summary.intrinsics_path.display()
+        );
+        return Ok(());
+    }
     if let Preset::Band = args.preset {
         let options = datasets::presets::band::BandOptions {
             frames: args.frames,

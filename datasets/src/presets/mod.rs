@@ -1,6 +1,7 @@
 //! Ready-made benchmark scenes.
 
 pub mod band;
+pub mod calibration;
 pub mod sahr;
 mod sequence_writer;
 

@@ -275,7 +275,7 @@ fn table_board(layout: CharucoLayout) -> CharucoSpec {
     }
 }
 
-fn dictionary(name: &str) -> Result<Dictionary, DatasetError> {
+pub(crate) fn dictionary(name: &str) -> Result<Dictionary, DatasetError> {
     Dictionary::from_name(name)
         .ok_or_else(|| DatasetError::invalid("dictionary", format!("{name} is unknown")))
 }
@@ -305,15 +305,11 @@ pub fn sahr_targets(layout: CharucoLayout) -> Result<Vec<TargetSpec>, DatasetErr
 /// The `rig.toml` of the scene: reference `table`, camera `front` with
 /// intrinsics `front.yaml`, and the four targets.
 pub fn sahr_rig_file(layout: CharucoLayout) -> Result<RigFile, DatasetError> {
-    let layout_name = match layout {
-        CharucoLayout::OpenCv => "opencv",
-        CharucoLayout::Legacy => "legacy",
-    };
-    let mut targets = vec![serde_json::json!({
-        "name": "table", "kind": "charuco", "dictionary": "DICT_5X5_1000",
-        "squares": [9, 6], "square_length": 0.032, "marker_length": 0.0265,
-        "layout": layout_name,
-    })];
+    let mut targets = vec![charuco_target_json(
+        "table",
+        "DICT_5X5_1000",
+        &table_board(layout),
+    )];
     for square in &SQUARES {
         targets.push(serde_json::json!({
             "name": square.name, "kind": "marker_square", "dictionary": square.dictionary,
@@ -327,6 +323,96 @@ pub fn sahr_rig_file(layout: CharucoLayout) -> Result<RigFile, DatasetError> {
     });
     serde_json::from_value(value)
         .map_err(|error| DatasetError::invalid("rig file", error.to_string()))
+}
+
+/// The `rig.toml` table of a ChArUco target.
+pub(crate) fn charuco_target_json(
+    name: &str,
+    dictionary: &str,
+    board: &CharucoSpec,
+) -> serde_json::Value {
+    let layout_name = match board.layout {
+        CharucoLayout::OpenCv => "opencv",
+        CharucoLayout::Legacy => "legacy",
+    };
+    serde_json::json!({
+        "name": name, "kind": "charuco", "dictionary": dictionary,
+        "squares": [board.squares_x, board.squares_y],
+        "square_length": board.square_length_m, "marker_length": board.marker_length_m,
+        "layout": layout_name,
+    })
+}
+
+/// A ChArUco board printed on white paper with a [`BOARD_MARGIN_M`] margin,
+/// lying in its target frame's z = 0 plane at `pose`, carrying `target`.
+pub(crate) fn charuco_board_object(
+    target: &TargetSpec,
+    board: &CharucoSpec,
+    bits: &BTreeMap<u32, MarkerBits>,
+    (black, white): (f32, f32),
+    pose: Pose,
+) -> Result<PlanarObject, DatasetError> {
+    let print = CharucoPrint::new(
+        board,
+        &target.markers(),
+        |id| {
+            bits.get(&id).cloned().ok_or_else(|| {
+                DatasetError::invalid(&target.name, format!("no cells for marker {id}"))
+            })
+        },
+        black,
+        white,
+    )?;
+    let width = f64::from(board.squares_x) * board.square_length_m;
+    let height = f64::from(board.squares_y) * board.square_length_m;
+    let mut board_object = PlanarObject::new(
+        format!("{} board", target.name),
+        pose,
+        Extent::rectangle(
+            [-BOARD_MARGIN_M, -BOARD_MARGIN_M],
+            [width + BOARD_MARGIN_M, height + BOARD_MARGIN_M],
+        ),
+        Material::Charuco(Box::new(print)),
+    );
+    board_object.carries = Some(target.name.clone());
+    Ok(board_object)
+}
+
+/// The random lighting, blur and sensor of a frame (the illumination
+/// gradient centred on `centre`), drawn from `rng`; the sensor noise from
+/// the frame's own stream.
+pub(crate) fn draw_settings(
+    rng: &mut ChaCha8Rng,
+    seed: u64,
+    frame: u64,
+    centre: [f64; 2],
+    edge_samples_per_axis: u32,
+    psf_sigma_px: Option<f64>,
+    sensor_noise: bool,
+) -> RenderSettings {
+    let direction = rng.gen_range(0.0..2.0 * PI);
+    let strength = rng.gen_range(0.1..0.2);
+    let psf = rng.gen_range(0.6..1.1);
+    let read_noise = rng.gen_range(1.5..3.0);
+    let shot_noise = rng.gen_range(0.1..0.2);
+    RenderSettings {
+        samples_per_axis: 4,
+        edge_samples_per_axis,
+        adaptive: true,
+        gain: rng.gen_range(180.0..215.0),
+        offset: rng.gen_range(4.0..12.0),
+        illumination: Illumination {
+            centre,
+            gradient_per_m: [strength * direction.cos(), strength * direction.sin()],
+            max_deviation: 0.15,
+        },
+        background_albedo: rng.gen_range(0.15f32..0.3),
+        psf_sigma_px: psf_sigma_px.unwrap_or(psf),
+        read_noise: if sensor_noise { read_noise } else { 0.0 },
+        shot_noise: if sensor_noise { shot_noise } else { 0.0 },
+        seed: stream(seed, Purpose::Sensor, frame).gen(),
+        jitter_seed: rng.gen(),
+    }
 }
 
 /// The square `target` with its markers really placed: each moved and turned
@@ -399,7 +485,12 @@ impl SahrRenderer {
     /// camera's ray map.
     pub fn new(options: &SahrOptions) -> Result<SahrRenderer, DatasetError> {
         validate(options)?;
-        let intrinsics = draw_intrinsics(options)?;
+        let intrinsics = draw_intrinsics(
+            options.seed,
+            (options.image_width, options.image_height),
+            options.focal_px,
+            options.distortion,
+        )?;
         let camera = CameraModel::from_intrinsics(&intrinsics)?;
         let rays = RayMap::new(&camera)?;
         let mut targets = sahr_targets(options.layout)?;
@@ -484,31 +575,15 @@ impl SahrRenderer {
         let board_target = &self.targets[0];
         let board = table_board(options.layout);
         let (black, white) = ink(&mut rng);
-        let board_bits = &self.bits[0];
-        let print = CharucoPrint::new(
+        objects.push(charuco_board_object(
+            board_target,
             &board,
-            &board_target.markers(),
-            |id| {
-                board_bits.get(&id).cloned().ok_or_else(|| {
-                    DatasetError::invalid("table board", format!("no cells for marker {id}"))
-                })
-            },
-            black,
-            white,
-        )?;
+            &self.bits[0],
+            (black, white),
+            Pose::identity(),
+        )?);
         let width = f64::from(board.squares_x) * board.square_length_m;
         let height = f64::from(board.squares_y) * board.square_length_m;
-        let mut board_object = PlanarObject::new(
-            "table board",
-            Pose::identity(),
-            Extent::rectangle(
-                [-BOARD_MARGIN_M, -BOARD_MARGIN_M],
-                [width + BOARD_MARGIN_M, height + BOARD_MARGIN_M],
-            ),
-            Material::Charuco(Box::new(print)),
-        );
-        board_object.carries = Some(board_target.name.clone());
-        objects.push(board_object);
         keep_out.push((
             [width / 2.0, height / 2.0],
             0.5 * ((width + 2.0 * BOARD_MARGIN_M).hypot(height + 2.0 * BOARD_MARGIN_M)),
@@ -652,37 +727,15 @@ impl SahrRenderer {
         }
 
         // Lighting and sensor.
-        let direction = rng.gen_range(0.0..2.0 * PI);
-        let strength = rng.gen_range(0.1..0.2);
-        let psf = rng.gen_range(0.6..1.1);
-        let read_noise = rng.gen_range(1.5..3.0);
-        let shot_noise = rng.gen_range(0.1..0.2);
-        let settings = RenderSettings {
-            samples_per_axis: 4,
-            edge_samples_per_axis: options.edge_samples_per_axis,
-            adaptive: true,
-            gain: rng.gen_range(180.0..215.0),
-            offset: rng.gen_range(4.0..12.0),
-            illumination: Illumination {
-                centre: options.view.look_at,
-                gradient_per_m: [strength * direction.cos(), strength * direction.sin()],
-                max_deviation: 0.15,
-            },
-            background_albedo: rng.gen_range(0.15f32..0.3),
-            psf_sigma_px: options.psf_sigma_px.unwrap_or(psf),
-            read_noise: if options.sensor_noise {
-                read_noise
-            } else {
-                0.0
-            },
-            shot_noise: if options.sensor_noise {
-                shot_noise
-            } else {
-                0.0
-            },
-            seed: stream(options.seed, Purpose::Sensor, frame).gen(),
-            jitter_seed: rng.gen(),
-        };
+        let settings = draw_settings(
+            &mut rng,
+            options.seed,
+            frame,
+            options.view.look_at,
+            options.edge_samples_per_axis,
+            options.psf_sigma_px,
+            options.sensor_noise,
+        );
         Ok(SahrFrameSetup {
             frame,
             scene: Scene { objects },
@@ -833,14 +886,22 @@ fn validate(options: &SahrOptions) -> Result<(), DatasetError> {
 }
 
 /// Black and white ink of one print.
-fn ink(rng: &mut ChaCha8Rng) -> (f32, f32) {
+pub(crate) fn ink(rng: &mut ChaCha8Rng) -> (f32, f32) {
     (rng.gen_range(0.05..0.1), rng.gen_range(0.85..0.95))
 }
 
-fn draw_intrinsics(options: &SahrOptions) -> Result<Intrinsics, DatasetError> {
-    let mut rng = stream(options.seed, Purpose::Intrinsics, 0);
-    let focal = uniform(&mut rng, options.focal_px);
-    let (width, height) = (options.image_width, options.image_height);
+/// The intrinsics of a sequence: fx = fy drawn in `focal_px`, the principal
+/// point within ±20 px of the image centre, and with `distortion` a
+/// realistic random lens (k1 ∈ [−0.15, 0.05], k2 ∈ [−0.05, 0.1], |p1|, |p2|
+/// ≤ 5e-4, k3 = 0) that stays one-to-one well beyond the image corners.
+pub(crate) fn draw_intrinsics(
+    seed: u64,
+    (width, height): (u32, u32),
+    focal_px: (f64, f64),
+    distortion: bool,
+) -> Result<Intrinsics, DatasetError> {
+    let mut rng = stream(seed, Purpose::Intrinsics, 0);
+    let focal = uniform(&mut rng, focal_px);
     let cx = (f64::from(width) - 1.0) / 2.0 + rng.gen_range(-20.0..=20.0);
     let cy = (f64::from(height) - 1.0) / 2.0 + rng.gen_range(-20.0..=20.0);
     let mut intrinsics = Intrinsics {
@@ -850,7 +911,7 @@ fn draw_intrinsics(options: &SahrOptions) -> Result<Intrinsics, DatasetError> {
         distortion: vec![0.0; 5],
         model: rig::DistortionModel::OpenCvPolynomial,
     };
-    if !options.distortion {
+    if !distortion {
         return Ok(intrinsics);
     }
     for _ in 0..1000 {

@@ -639,3 +639,148 @@ fn refuses_markers_that_a_flat_sheet_cannot_hold() {
     let error = print_sheet(&flipped, &PrintOptions::default()).expect_err("flipped");
     assert!(error.to_string().contains("faces away"), "{error}");
 }
+
+/// Pixels per millimetre of the rendered page (about 100 dpi).
+const RENDER_PX_PER_MM: f64 = 4.0;
+
+/// The SVG rendered by an independent renderer (resvg) at
+/// [`RENDER_PX_PER_MM`], as an 8-bit gray OpenCV image.
+fn render_gray(svg: &str) -> opencv::core::Mat {
+    let tree = resvg::usvg::Tree::from_str(svg, &resvg::usvg::Options::default()).expect("parses");
+    let size = tree.size();
+    // usvg sizes the page in CSS pixels (96 per inch).
+    let scale = (RENDER_PX_PER_MM * 25.4 / 96.0) as f32;
+    let width = (size.width() * scale).round() as u32;
+    let height = (size.height() * scale).round() as u32;
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(width, height).expect("pixmap");
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::from_scale(scale, scale),
+        &mut pixmap.as_mut(),
+    );
+    let gray: Vec<u8> = pixmap
+        .data()
+        .chunks_exact(4)
+        .map(|rgba| {
+            // Premultiplied over white paper; the page has a white rectangle anyway.
+            let alpha = f64::from(rgba[3]) / 255.0;
+            let luma = 0.299 * f64::from(rgba[0])
+                + 0.587 * f64::from(rgba[1])
+                + 0.114 * f64::from(rgba[2]);
+            (luma + 255.0 * (1.0 - alpha)).round().clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    opencv::core::Mat::new_rows_cols_with_data(height as i32, width as i32, &gray)
+        .expect("mat")
+        .try_clone()
+        .expect("owned")
+}
+
+/// A rig with `target_toml` and one camera whose image is the rendered page:
+/// a pinhole 1 m in front of the page, looking at it square on, pixel
+/// centres at `k · page_mm − 0.5` (so the principal point is at −0.5, −0.5).
+fn rendered_page_rig(
+    dir: &std::path::Path,
+    target_toml: &str,
+    width: i32,
+    height: i32,
+) -> rig::Rig {
+    let focal = RENDER_PX_PER_MM * 1000.0;
+    std::fs::write(
+        dir.join("page.yaml"),
+        format!(
+            "%YAML:1.0\n---\nimage_width: {width}\nimage_height: {height}\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ {focal}, 0., -0.5, 0., {focal}, -0.5, 0., 0., 1. ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ 0., 0., 0., 0., 0. ]\n"
+        ),
+    )
+    .expect("writes");
+    let name = target_toml
+        .lines()
+        .find_map(|l| l.strip_prefix("name = "))
+        .expect("named")
+        .trim_matches('"')
+        .to_string();
+    std::fs::write(
+        dir.join("rig.toml"),
+        format!("reference = \"{name}\"\n\n[[camera]]\nname = \"page\"\nintrinsics = \"page.yaml\"\n\n{target_toml}"),
+    )
+    .expect("writes");
+    rig::Rig::load(&dir.join("rig.toml")).expect("rig")
+}
+
+#[test]
+fn rendered_prints_are_detected_where_the_page_puts_them() {
+    let targets = [
+        "[[target]]\nname = \"table\"\nkind = \"charuco\"\ndictionary = \"DICT_5X5_1000\"\nsquares = [9, 6]\nsquare_length = 0.032\nmarker_length = 0.0265\nlayout = \"legacy\"\n",
+        "[[target]]\nname = \"board\"\nkind = \"charuco\"\ndictionary = \"DICT_4X4_250\"\nsquares = [7, 4]\nsquare_length = 0.03\nmarker_length = 0.022\nlayout = \"opencv\"\n",
+        "[[target]]\nname = \"watch\"\nkind = \"marker_square\"\ndictionary = \"DICT_7X7_250\"\nids = [0, 1, 2, 3]\nmarker_length = 0.0535\nside = 0.12\n",
+    ];
+    for target_toml in targets {
+        let dir = tempfile::tempdir().expect("temp dir");
+        // The rig's own parser reads the target, as `benchvision print` does.
+        let probe = rendered_page_rig(dir.path(), target_toml, 1, 1);
+        let target = probe.targets[0].clone();
+        let sheet = print_sheet(&target, &PrintOptions::default()).expect("printable");
+        let image = render_gray(&sheet.to_svg());
+        let rig = rendered_page_rig(dir.path(), target_toml, image.cols(), image.rows());
+        let detector = charuco::RigDetector::new(&rig, "page", charuco::DetectorParams::default())
+            .expect("detector");
+        let detections = detector.detect(&image).expect("detects");
+        let pixel_of = |corner: &Point3<f64>| {
+            sheet.page_from_target.apply(corner) * RENDER_PX_PER_MM - Vector2::new(0.5, 0.5)
+        };
+        let mut worst_px: f64 = 0.0;
+        let mut seen = Vec::new();
+        for marker in detections.markers.iter().filter(|m| m.refined) {
+            let model = target
+                .markers()
+                .into_iter()
+                .find(|m| m.id == marker.id)
+                .expect("a marker of the target");
+            for (found, corner) in marker.corners_px.iter().zip(&model.corners_in_target) {
+                worst_px = worst_px.max((found - pixel_of(corner)).norm());
+            }
+            seen.push(marker.id);
+        }
+        seen.sort_unstable();
+        let mut expected = target.marker_ids();
+        expected.sort_unstable();
+        eprintln!(
+            "{}: {} markers, corners within {worst_px:.2e} px",
+            target.name,
+            seen.len()
+        );
+        assert_eq!(seen, expected, "{}: every marker detected", target.name);
+        assert!(worst_px < 0.3, "{}: corner {worst_px} px off", target.name);
+
+        // The pose of the page: the target frame's origin 1 m in front,
+        // its axes as printed (y down the page for a board, up for a square).
+        let result = &detections.targets[0];
+        let charuco::TargetOutcome::Pose(estimate) = &result.outcome else {
+            panic!("{}: no pose: {:?}", target.name, result.outcome);
+        };
+        let origin = sheet.page_from_target.origin_mm;
+        let rotation = if target.charuco().is_some() {
+            UnitQuaternion::identity()
+        } else {
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+        };
+        let truth = Pose::from_parts(
+            Translation3::new(origin.x / 1e3, origin.y / 1e3, 1.0),
+            rotation,
+        );
+        let pose = estimate.camera_from_target.pose;
+        let lateral_mm = 1e3
+            * (pose.translation.vector - truth.translation.vector)
+                .xy()
+                .norm();
+        let depth_mm = 1e3 * (pose.translation.z - 1.0).abs();
+        let angle_deg = pose.rotation.angle_to(&truth.rotation).to_degrees();
+        eprintln!(
+            "{}: pose off by {lateral_mm:.2e} mm across, {depth_mm:.2e} mm in depth, {angle_deg:.2e} deg",
+            target.name
+        );
+        assert!(lateral_mm < 0.5, "{}: {lateral_mm} mm", target.name);
+        assert!(depth_mm < 5.0, "{}: {depth_mm} mm (1:1 scale)", target.name);
+        assert!(angle_deg < 0.5, "{}: {angle_deg} deg", target.name);
+    }
+}

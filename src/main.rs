@@ -35,6 +35,9 @@ enum Command {
     Register(commands::register::RegisterArgs),
     /// Move a taught trajectory between the robot's and a board's frame.
     Retarget(commands::retarget::RetargetArgs),
+    /// Calibrate: camera intrinsics.
+    #[command(subcommand)]
+    Calibrate(commands::calibrate::CalibrateCommand),
 }
 
 fn main() -> ExitCode {
@@ -48,6 +51,7 @@ fn main() -> ExitCode {
         Command::Print(args) => commands::print::run(&args),
         Command::Register(args) => commands::register::run(&args),
         Command::Retarget(args) => commands::retarget::run(&args),
+        Command::Calibrate(command) => commands::calibrate::run(&command),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,6 +1,9 @@
 /// Why a calibration gave no result.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum CalibError {
+    /// An input (a file, an image, a view) that cannot be used as it is.
+    #[error("{problem}: {what}")]
+    BadInput { what: String, problem: String },
     /// Too little data to say anything.
     #[error("{what}: {found} usable, {needed} needed")]
     TooFewViews {

@@ -8,6 +8,7 @@
 //!   surveyed marker centres without scale (Kabsch): the contract's rule.
 
 mod error;
+pub mod intrinsics;
 pub mod printable;
 pub mod registration;
 mod survey;

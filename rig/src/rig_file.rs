@@ -116,6 +116,23 @@ impl Rig {
         Rig::from_file(file, path)
     }
 
+    /// Reads and validates a rig file's targets only: no camera's intrinsics
+    /// are read (they may be what is being calibrated) and the band is left
+    /// out (it names a camera).
+    pub fn load_targets(path: &Path) -> Result<Rig, RigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| RigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut file: RigFile = toml::from_str(&text).map_err(|error| RigError::Parse {
+            path: path.to_path_buf(),
+            message: error.to_string(),
+        })?;
+        file.cameras.clear();
+        file.band = None;
+        Rig::from_file(file, path)
+    }
+
     /// Validates a parsed rig file; `path` names it in errors and anchors its
     /// relative paths.
     pub fn from_file(file: RigFile, path: &Path) -> Result<Rig, RigError> {

@@ -42,3 +42,20 @@ pub fn render(dir: &Path, frames: u32, seed: u64, extra: &[&str]) -> PathBuf {
 pub fn text(path: &Path) -> String {
     path.to_string_lossy().into_owned()
 }
+
+/// `../shared/<relative>` beside the checkout, or `None` after printing
+/// `SKIPPED: …` (a user's fresh clone has no `../shared`).
+pub fn shared_folder(relative: &str) -> Option<PathBuf> {
+    let folder = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared")
+        .join(relative);
+    if folder.is_dir() {
+        Some(folder)
+    } else {
+        eprintln!(
+            "SKIPPED: {} not found (a fresh clone has no ../shared)",
+            folder.display()
+        );
+        None
+    }
+}

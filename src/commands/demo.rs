@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 
-use super::render::{Layout, Preset, RenderArgs};
+use super::render::{Layout, Preset, RenderArgs, Setup};
 use super::score::ScoreArgs;
 use super::track::TrackArgs;
 
@@ -38,6 +38,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         misplace_deg: 0.0,
         tools: 0.0,
         red_jaws: false,
+        setup: Setup::EyeInHand,
+        single_axis: false,
     };
     super::render::run(&render)?;
     let poses = args.dir.join("poses.jsonl");

@@ -18,6 +18,18 @@ pub enum Preset {
     /// Views of a 9×7 ChArUco board (`board`) for intrinsics calibration,
     /// reaching every part of the image; cam.yaml holds the true intrinsics.
     Calibration,
+    /// Views of the calibration board from a robot (camera `cam`, target
+    /// `board`): robot_poses.csv holds the noisy base_from_flange, truth.json
+    /// the true hand-eye transforms.
+    HandEye,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum Setup {
+    /// The camera on the flange, the board on the table.
+    EyeInHand,
+    /// The camera fixed, the board in the gripper.
+    EyeToHand,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -69,6 +81,12 @@ pub struct RenderArgs {
     /// the gripper tips in gripper_tips.jsonl tell them from the band).
     #[arg(long)]
     pub red_jaws: bool,
+    /// Hand-eye preset: where the camera is.
+    #[arg(long, value_enum, default_value = "eye-in-hand")]
+    pub setup: Setup,
+    /// Hand-eye preset: every relative rotation about one axis (degenerate).
+    #[arg(long)]
+    pub single_axis: bool,
 }
 
 impl RenderArgs {
@@ -116,6 +134,32 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             args.out.join("frames").display(),
             summary.rig_path.display(),
             summary.intrinsics_path.display()
+        );
+        return Ok(());
+    }
+    if let Preset::HandEye = args.preset {
+        use datasets::presets::hand_eye::{write_hand_eye_scene, HandEyeOptions, HandEyeSetup};
+        let options = HandEyeOptions {
+            frames: args.frames,
+            seed: args.seed,
+            setup: match args.setup {
+                Setup::EyeInHand => HandEyeSetup::EyeInHand,
+                Setup::EyeToHand => HandEyeSetup::EyeToHand,
+            },
+            single_axis: args.single_axis,
+            distortion: args.distortion,
+            layout: args.options()?.layout,
+            ..Default::default()
+        };
+        let summary = write_hand_eye_scene(&args.out, &options)?;
+        eprintln!(
+            "rendered {} hand-eye frames ({}): {} (rig {}, robot poses {}, truth {})",
+            summary.frame_paths.len(),
+            options.setup.name(),
+            args.out.join("frames").display(),
+            summary.rig_path.display(),
+            summary.robot_poses_path.display(),
+            summary.hand_eye_truth_path.display()
         );
         return Ok(());
     }

@@ -339,14 +339,26 @@ impl CalibrationRenderer {
 
     /// Renders frame `frame` and its truth.
     pub fn render_frame(&self, frame: u64) -> Result<CalibrationFrame, DatasetError> {
-        let options = &self.options;
-        let mut rng = stream(options.seed, Purpose::Scene, frame);
+        let mut rng = stream(self.options.seed, Purpose::Scene, frame);
         let placement = self.draw_placement(&mut rng, frame)?;
+        self.render_placement(&mut rng, frame, placement)
+    }
+
+    /// Renders frame `frame` with the board at `placement`, the ink,
+    /// lighting and blur drawn from `rng` (the other presets that see this
+    /// board alone, e.g. [`crate::presets::hand_eye`], place it themselves).
+    pub(crate) fn render_placement(
+        &self,
+        rng: &mut ChaCha8Rng,
+        frame: u64,
+        placement: CalibrationPlacement,
+    ) -> Result<CalibrationFrame, DatasetError> {
+        let options = &self.options;
         let board_object = charuco_board_object(
             &self.target,
             &options.board,
             &self.bits,
-            ink(&mut rng),
+            ink(rng),
             Pose::identity(),
         )?;
         let scene = Scene {
@@ -354,7 +366,7 @@ impl CalibrationRenderer {
         };
         let board = &options.board;
         let settings = draw_settings(
-            &mut rng,
+            rng,
             options.seed,
             frame,
             [

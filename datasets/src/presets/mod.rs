@@ -2,6 +2,7 @@
 
 pub mod band;
 pub mod calibration;
+pub mod hand_eye;
 pub mod sahr;
 mod sequence_writer;
 

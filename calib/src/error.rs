@@ -17,6 +17,9 @@ pub enum CalibError {
     /// The optimisation did not reach a solution.
     #[error("bundle adjustment did not converge: {reason}")]
     NotConverged { reason: String },
+    /// A hand-eye calibration, or its robot-pose file, gave no result.
+    #[error(transparent)]
+    HandEye(#[from] crate::hand_eye::HandEyeError),
     /// Registration was given too few corresponding points.
     #[error("registration needs at least {needed} corresponding points, got {found}")]
     TooFewPoints { found: usize, needed: usize },

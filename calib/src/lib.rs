@@ -8,12 +8,17 @@
 //!   surveyed marker centres without scale (Kabsch): the contract's rule.
 
 mod error;
+pub mod hand_eye;
 pub mod intrinsics;
 pub mod printable;
 pub mod registration;
 mod survey;
 
 pub use error::CalibError;
+pub use hand_eye::{
+    calibrate_hand_eye, HandEyeError, HandEyeOptions, HandEyeResult, HandEyeSetup, HandEyeView,
+    Mounting, TargetObservation,
+};
 pub use registration::{
     deproject, register, PointResidual, Registration, RegistrationOptions, RegistrationWarning,
     ScaleMode,

@@ -15,12 +15,14 @@
 mod camera;
 mod covariance;
 mod fusion;
+mod lie;
 mod pose;
 mod rigid_fit;
 
 pub use camera::CameraModel;
 pub use covariance::{nees, PoseWithCovariance};
 pub use fusion::fuse_information_weighted;
+pub use lie::{compose_jacobians, inverse_jacobian, so3_left_jacobian, so3_left_jacobian_inverse};
 pub use pose::{
     perturb, point_jacobian, pose_error, pose_from_rotation_translation, quaternion_xyzw,
     rotation_error_rad, skew, translation_error_m, unit_quaternion_from_xyzw,

@@ -14,6 +14,17 @@ pub enum CalibError {
     /// A marker was never seen together with the rest.
     #[error("marker {id} is never seen together with another marker of the target")]
     MarkerNotConnected { id: u32 },
+    /// A camera never sees the target in a frame that a camera placed
+    /// relative to the reference also sees it in.
+    #[error("camera {camera} never shares a frame with reference camera {reference} or a camera placed from it: its pose cannot be solved")]
+    CameraNotConnected { camera: String, reference: String },
+    /// A camera shares too few frames with the cameras placed from the reference.
+    #[error("camera {camera} shares only {found} frames with the cameras placed relative to the reference, {needed} needed")]
+    TooFewSharedFrames {
+        camera: String,
+        found: usize,
+        needed: usize,
+    },
     /// The optimisation did not reach a solution.
     #[error("bundle adjustment did not converge: {reason}")]
     NotConverged { reason: String },

@@ -8,6 +8,7 @@
 //!   surveyed marker centres without scale (Kabsch): the contract's rule.
 
 mod error;
+pub mod extrinsics;
 pub mod hand_eye;
 pub mod intrinsics;
 pub mod printable;
@@ -15,6 +16,10 @@ pub mod registration;
 mod survey;
 
 pub use error::CalibError;
+pub use extrinsics::{
+    calibrate_extrinsics, evaluate_extrinsics, CameraExtrinsics, CameraFit, ExtrinsicsOptions,
+    ExtrinsicsResult, ExtrinsicsView, SyncedFrame,
+};
 pub use hand_eye::{
     calibrate_hand_eye, HandEyeError, HandEyeOptions, HandEyeResult, HandEyeSetup, HandEyeView,
     Mounting, TargetObservation,

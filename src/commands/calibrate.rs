@@ -17,6 +17,9 @@ pub enum CalibrateCommand {
     /// Camera intrinsics from views of a ChArUco board or a chessboard;
     /// writes OpenCV FileStorage YAML, ROS camera_info YAML and a JSON report.
     Intrinsics(IntrinsicsArgs),
+    /// Camera-to-camera extrinsics from synchronised views of one target;
+    /// writes the calibration JSON.
+    Extrinsics(super::calibrate_extrinsics::ExtrinsicsArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -67,6 +70,7 @@ pub struct IntrinsicsArgs {
 pub fn run(command: &CalibrateCommand) -> Result<()> {
     match command {
         CalibrateCommand::Intrinsics(args) => intrinsics(args).map(|_| ()),
+        CalibrateCommand::Extrinsics(args) => super::calibrate_extrinsics::run(args).map(|_| ()),
     }
 }
 

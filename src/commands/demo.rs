@@ -51,6 +51,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         fps: Some(30.0),
         gripper_tips: None,
         gripper_tips_tolerance: 0.02,
+        extrinsics: None,
     };
     super::track::run(&track)?;
     println!("poses of frame 0 (table frame; translation m, rotation xyzw, 1σ mm / deg):");

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod calibrate;
+pub mod calibrate_extrinsics;
 pub mod demo;
 pub mod print;
 pub mod register;

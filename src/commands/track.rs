@@ -41,6 +41,11 @@ pub struct TrackArgs {
     /// Largest stamp difference between a frame and its gripper tips, s.
     #[arg(long, default_value_t = 0.02)]
     pub gripper_tips_tolerance: f64,
+    /// Camera-to-camera extrinsics (`benchvision calibrate extrinsics`):
+    /// a camera that does not see the reference target is placed through
+    /// them from the first frame on.
+    #[arg(long)]
+    pub extrinsics: Option<PathBuf>,
 }
 
 /// What a run did, for the caller's summary.
@@ -51,7 +56,7 @@ pub struct TrackSummary {
     pub poses_per_target: BTreeMap<String, u64>,
 }
 
-fn parse_input(text: &str) -> std::result::Result<(String, PathBuf), String> {
+pub(crate) fn parse_input(text: &str) -> std::result::Result<(String, PathBuf), String> {
     let Some((camera, path)) = text.split_once('=') else {
         return Err(format!("expected CAMERA=PATH, got {text:?}"));
     };
@@ -78,8 +83,16 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
         .as_deref()
         .map(rig::GripperTips::load)
         .transpose()?;
+    let relations = args
+        .extrinsics
+        .as_deref()
+        .map(|path| super::calibrate_extrinsics::load_relations(path, &rig))
+        .transpose()?;
     let mut inputs = open_inputs(&args.inputs, args.fps)?;
     let mut tracker = RigTracker::new(rig, DetectorParams::default())?;
+    if let Some(relations) = relations {
+        tracker = tracker.with_camera_relations(relations);
+    }
     let mut writer: Box<dyn Write> = match &args.out {
         Some(path) => Box::new(BufWriter::new(
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?,
@@ -173,7 +186,7 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
     Ok(summary)
 }
 
-fn open_inputs(inputs: &[(String, PathBuf)], fps: Option<f64>) -> Result<RigInputs> {
+pub(crate) fn open_inputs(inputs: &[(String, PathBuf)], fps: Option<f64>) -> Result<RigInputs> {
     let mut sources = Vec::new();
     for (camera, path) in inputs {
         let source = match (cameras::Source::open(path), fps) {

@@ -43,6 +43,18 @@ impl CameraRelations {
         self.relations.insert(key, with_floor(updated));
     }
 
+    /// Sets a relation known beforehand (from `benchvision calibrate
+    /// extrinsics`): `a_from_b` with its covariance, floored as a learned
+    /// one is. Observations made later in the run are fused into it.
+    pub fn insert_known(&mut self, name_a: &str, name_b: &str, a_from_b: &PoseWithCovariance) {
+        let (key, first_from_second) = if name_a < name_b {
+            ((name_a.to_string(), name_b.to_string()), *a_from_b)
+        } else {
+            ((name_b.to_string(), name_a.to_string()), a_from_b.inverse())
+        };
+        self.relations.insert(key, with_floor(first_from_second));
+    }
+
     /// `a_from_b`, when learned.
     pub fn a_from_b(&self, name_a: &str, name_b: &str) -> Option<PoseWithCovariance> {
         if name_a < name_b {
@@ -98,6 +110,13 @@ mod tests {
         let front_from_top = relations.a_from_b("front", "top").expect("learned");
         let placed = table_from_front.compose(&front_from_top);
         assert!(geometry::translation_error_m(&table_from_top.pose, &placed.pose) < 1e-12);
+        let mut known = CameraRelations::default();
+        known.insert_known("top", "front", &placed.inverse().compose(&table_from_front));
+        let known_front_from_top = known.a_from_b("front", "top").expect("inserted");
+        assert!(
+            geometry::translation_error_m(&known_front_from_top.pose, &front_from_top.pose) < 1e-12
+        );
+        assert!(known_front_from_top.covariance[(0, 0)] >= RELATION_TRANSLATION_FLOOR_M.powi(2));
         let top_from_front = relations.a_from_b("top", "front").expect("learned");
         assert!(
             geometry::rotation_error_rad(&top_from_front.pose, &front_from_top.pose.inverse())

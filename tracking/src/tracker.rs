@@ -144,6 +144,14 @@ impl RigTracker {
         })
     }
 
+    /// Starts from known camera relations (e.g. `calibrate extrinsics`), so
+    /// that a camera that never sees the reference target is placed from the
+    /// first frame on; relations observed in the run are fused into them.
+    pub fn with_camera_relations(mut self, relations: CameraRelations) -> RigTracker {
+        self.relations = relations;
+        self
+    }
+
     /// The camera relations learned so far.
     pub fn relations(&self) -> &CameraRelations {
         &self.relations

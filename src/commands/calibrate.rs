@@ -8,6 +8,7 @@ use calib::intrinsics::{
     calibrate_intrinsics, candidate, guess_intrinsics, select_views, BoardCorners,
     BoardViewDetector, CalibrationView, Chessboard, IntrinsicsOptions, IntrinsicsResult, LensModel,
 };
+use charuco::LensKnowledge;
 use clap::{Args, Subcommand, ValueEnum};
 use opencv::core::Mat;
 use opencv::prelude::*;
@@ -20,6 +21,9 @@ pub enum CalibrateCommand {
     /// Camera-to-camera extrinsics from synchronised views of one target;
     /// writes the calibration JSON.
     Extrinsics(super::calibrate_extrinsics::ExtrinsicsArgs),
+    /// Hand-eye: the camera on or beside a robot from views at known robot
+    /// poses; writes the calibration JSON and a YAML for ROS users.
+    HandEye(super::calibrate_hand_eye::HandEyeArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -71,6 +75,7 @@ pub fn run(command: &CalibrateCommand) -> Result<()> {
     match command {
         CalibrateCommand::Intrinsics(args) => intrinsics(args).map(|_| ()),
         CalibrateCommand::Extrinsics(args) => super::calibrate_extrinsics::run(args).map(|_| ()),
+        CalibrateCommand::HandEye(args) => super::calibrate_hand_eye::run(args).map(|_| ()),
     }
 }
 
@@ -175,7 +180,12 @@ fn board_intrinsics(
     options: &IntrinsicsOptions,
 ) -> Result<IntrinsicsResult> {
     let diagonal = f64::from(width).hypot(f64::from(height));
-    let first = BoardViewDetector::new(rig, target, guess_intrinsics(width, height))?;
+    let first = BoardViewDetector::new(
+        rig,
+        target,
+        guess_intrinsics(width, height),
+        LensKnowledge::Approximate,
+    )?;
     let mut candidates = Vec::new();
     for (_, name, image) in frames {
         if let Some(view) = first.view(name, image, BoardCorners::MarkerCorners)? {
@@ -194,7 +204,16 @@ fn board_intrinsics(
         result.rms_px
     );
     for pass in 0..BOARD_PASSES {
-        let detector = BoardViewDetector::new(rig, target, result.intrinsics.clone())?;
+        // Calibration views keep the loose pose check throughout: a real
+        // lens may fit a board only to half a pixel until it is known, and
+        // the views must not change from pass to pass; the board's code
+        // check still refuses poses a square off.
+        let detector = BoardViewDetector::new(
+            rig,
+            target,
+            result.intrinsics.clone(),
+            LensKnowledge::Approximate,
+        )?;
         let mut views: Vec<CalibrationView> = Vec::new();
         for (_, name, image) in &chosen {
             if let Some(view) = detector.view(name, image, BoardCorners::ChessboardCorners)? {
@@ -224,7 +243,7 @@ fn selected(
     views
 }
 
-fn chessboard(pattern: &str, square: Option<f64>) -> Result<Chessboard> {
+pub(crate) fn chessboard(pattern: &str, square: Option<f64>) -> Result<Chessboard> {
     let Some((columns, rows)) = pattern.split_once(['x', 'X']) else {
         bail!("--chessboard {pattern:?}: expected COLSxROWS inner corners, e.g. 9x6");
     };

@@ -2,6 +2,7 @@
 
 pub mod calibrate;
 pub mod calibrate_extrinsics;
+pub mod calibrate_hand_eye;
 pub mod demo;
 pub mod print;
 pub mod register;

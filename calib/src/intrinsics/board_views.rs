@@ -8,7 +8,7 @@
 //! later passes detect the chessboard corners with the intrinsics of the
 //! pass before.
 
-use charuco::{DetectorParams, ImageDetections, RigDetector, TargetOutcome};
+use charuco::{DetectorParams, ImageDetections, LensKnowledge, RigDetector, TargetOutcome};
 use nalgebra::{Matrix3, Point2, Point3};
 use opencv::calib3d;
 use opencv::core::{Mat, Point2f, Scalar, Size, Vector};
@@ -70,8 +70,13 @@ pub struct BoardViewDetector {
 
 impl BoardViewDetector {
     /// A detector of `target` (a ChArUco board of `rig`) for a camera with
-    /// `intrinsics`.
-    pub fn new(rig: &Rig, target: &str, intrinsics: Intrinsics) -> Result<Self, CalibError> {
+    /// `intrinsics`, known as well as `lens` says.
+    pub fn new(
+        rig: &Rig,
+        target: &str,
+        intrinsics: Intrinsics,
+        lens: LensKnowledge,
+    ) -> Result<Self, CalibError> {
         let Some(spec) = rig.target(target) else {
             let known: Vec<&str> = rig.targets.iter().map(|t| t.name.as_str()).collect();
             return Err(CalibError::BadInput {
@@ -96,11 +101,16 @@ impl BoardViewDetector {
             intrinsics_path: "(being calibrated)".into(),
             intrinsics,
         }];
-        let detector = RigDetector::new(&only_this, CALIBRATING, DetectorParams::default())
-            .map_err(|error| CalibError::BadInput {
+        let params = DetectorParams {
+            lens,
+            ..DetectorParams::default()
+        };
+        let detector = RigDetector::new(&only_this, CALIBRATING, params).map_err(|error| {
+            CalibError::BadInput {
                 what: rig.path.display().to_string(),
                 problem: error.to_string(),
-            })?;
+            }
+        })?;
         Ok(BoardViewDetector {
             detector,
             target: spec.clone(),

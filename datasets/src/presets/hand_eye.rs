@@ -21,9 +21,11 @@
 //! # Views
 //! Per frame a `camera_from_board` is drawn: the board centre on the ray of
 //! a pixel in the middle 30 % of the image (each axis), 0.4–0.7 m from the
-//! camera centre, the board tilted from facing the camera by up to 35° about
-//! a random axis in the image plane, then rolled by up to ±30° about its
-//! normal. A view is kept when every inner chessboard corner projects into
+//! camera centre, the board tilted from facing the camera by up to 50° about
+//! a random axis in the image plane, then rolled by up to ±90° about its
+//! normal (wide tilts and rolls: larger motions between views pin the
+//! hand-eye translation down; with ±30° the robot-pose noise alone leaves
+//! it ~0.1 mm off). A view is kept when every inner chessboard corner projects into
 //! the image (2 px margin); otherwise it is drawn again. With `single_axis`
 //! the tilt is drawn once per sequence and only the roll changes, so every
 //! relative rotation between two views (of the camera, and so of the
@@ -144,8 +146,8 @@ impl Default for HandEyeOptions {
             distortion: false,
             layout: CharucoLayout::Legacy,
             distance_m: (0.4, 0.7),
-            max_tilt_deg: 35.0,
-            max_roll_deg: 30.0,
+            max_tilt_deg: 50.0,
+            max_roll_deg: 90.0,
             single_axis: false,
             translation_noise_m: 1e-4,
             rotation_noise_rad: 0.01f64.to_radians(),

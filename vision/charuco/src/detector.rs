@@ -62,12 +62,46 @@ const GROWTH_ROUNDS: usize = 3;
 /// prediction belongs to something else.
 const MAX_SADDLE_SHIFT_SQUARES: f64 = 0.2;
 
+/// How well the camera model is known: board poses are checked against it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum LensKnowledge {
+    /// Calibrated: a board pose must fit its corners to a fraction of a pixel.
+    #[default]
+    Calibrated,
+    /// A first estimate (while calibrating it): the lens itself may leave
+    /// pixels of residual, so only the code check and looser fits guard.
+    Approximate,
+}
+
+impl LensKnowledge {
+    /// Largest RMS of a board pose's ChArUco corners, px.
+    fn max_charuco_residual_px(self) -> f64 {
+        match self {
+            LensKnowledge::Calibrated => MAX_CHARUCO_RESIDUAL_PX,
+            LensKnowledge::Approximate => APPROXIMATE_LENS_RESIDUAL_PX,
+        }
+    }
+
+    /// Largest disagreement of a board pose with its markers, px.
+    fn max_marker_disagreement_px(self) -> f64 {
+        match self {
+            LensKnowledge::Calibrated => MAX_MARKER_DISAGREEMENT_PX,
+            LensKnowledge::Approximate => 2.0 * MAX_MARKER_DISAGREEMENT_PX,
+        }
+    }
+}
+
+/// With an approximate lens, a board pose may fit its corners this loosely,
+/// px: an unmodelled k1 of 0.1 bends a board's edge by a few pixels.
+const APPROXIMATE_LENS_RESIDUAL_PX: f64 = 3.0;
+
 /// Tuning of the detector.
 #[derive(Debug, Clone, Default)]
 pub struct DetectorParams {
     pub candidates: CandidateParams,
     pub polarity: MarkerPolarity,
     pub solver: PoseSolverParams,
+    pub lens: LensKnowledge,
 }
 
 /// A rig marker found in the image.
@@ -500,7 +534,7 @@ impl RigDetector {
         if let Some(worst_px) =
             marker_disagreement(&self.camera, &estimate, seen, &model.corners_by_id)
         {
-            if worst_px > MAX_MARKER_DISAGREEMENT_PX {
+            if worst_px > self.params.lens.max_marker_disagreement_px() {
                 let reason = format!(
                     "ChArUco corners disagree with the board's markers by {worst_px:.1} px"
                 );
@@ -510,7 +544,7 @@ impl RigDetector {
                 );
             }
         }
-        if estimate.residual_px > MAX_CHARUCO_RESIDUAL_PX {
+        if estimate.residual_px > self.params.lens.max_charuco_residual_px() {
             let reason = format!(
                 "ChArUco corners fit the board only to {:.2} px RMS",
                 estimate.residual_px

@@ -25,8 +25,8 @@ mod saddle;
 pub use candidates::{find_quads, CandidateParams, Quad, ThresholdPass};
 pub use decode::{decode_quad, DecodedMarker, MarkerPolarity};
 pub use detector::{
-    CharucoCorner, DetectorParams, ImageDetections, MarkerDetection, RigDetector, TargetOutcome,
-    TargetResult,
+    CharucoCorner, DetectorParams, ImageDetections, LensKnowledge, MarkerDetection, RigDetector,
+    TargetOutcome, TargetResult,
 };
 pub use dictionary::{draw_marker_cells, opencv_dictionary, CodeBook, CodeMatch};
 pub use edge_lines::{refine_corners, EdgeGeometry};

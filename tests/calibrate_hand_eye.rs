@@ -1,0 +1,392 @@
+//! `benchvision calibrate hand-eye` end to end: rendered views from a robot
+//! in both setups against the renderer's truth, real data of
+//! `../shared/data/real` (skipped, visibly, without it), and bad input.
+
+#![allow(clippy::unwrap_used)]
+
+mod common;
+
+use std::path::Path;
+
+use common::{benchvision, shared_folder, stderr, stdout, text};
+use geometry::{rotation_error_rad, translation_error_m, unit_quaternion_from_xyzw, Pose};
+use nalgebra::Translation3;
+use serde_json::Value;
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn pose(value: &Value) -> Pose {
+    let t: Vec<f64> = (0..3)
+        .map(|i| value["translation"][i].as_f64().unwrap())
+        .collect();
+    let q: [f64; 4] = std::array::from_fn(|i| value["rotation"][i].as_f64().unwrap());
+    Pose::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        unit_quaternion_from_xyzw(q).unwrap(),
+    )
+}
+
+fn render_hand_eye(dir: &Path, seed: u64, setup: &str, extra: &[&str]) {
+    let seed = seed.to_string();
+    let mut args = vec![
+        "render", "--preset", "hand-eye", "--frames", "20", "--seed", &seed, "--setup", setup,
+        "--out",
+    ];
+    let out = text(dir);
+    args.push(&out);
+    args.extend_from_slice(extra);
+    let output = benchvision(&args);
+    assert!(output.status.success(), "{}", stderr(&output));
+}
+
+fn calibrate(dir: &Path, setup: &str, poses: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "calibrate".to_string(),
+        "hand-eye".into(),
+        "--setup".into(),
+        setup.into(),
+        "--rig".into(),
+        text(&dir.join("rig.toml")),
+        "--camera".into(),
+        "cam".into(),
+        "--target".into(),
+        "board".into(),
+        "--robot-poses".into(),
+        text(poses),
+        "--input".into(),
+        text(&dir.join("frames")),
+        "--out".into(),
+        text(&dir.join("result.json")),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let borrowed: Vec<&str> = args.iter().map(String::as_str).collect();
+    benchvision(&borrowed)
+}
+
+const UNITS: [&str; 4] = ["--units", "m", "--rotation", "quat-xyzw"];
+
+/// NEES of the refined camera transform against the truth.
+fn camera_nees(dir: &Path) -> f64 {
+    let truth = json(&dir.join("truth.json"));
+    let result = json(&dir.join("result.json"));
+    let key = if truth["setup"] == "eye-in-hand" {
+        "flange_from_cam"
+    } else {
+        "base_from_cam"
+    };
+    let camera = result["transforms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["child"] == "cam")
+        .unwrap();
+    let covariance: Vec<f64> = camera["covariance"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let estimate = geometry::PoseWithCovariance::new(
+        pose(camera),
+        nalgebra::Matrix6::from_row_slice(&covariance),
+    );
+    geometry::nees(&pose(&truth[key]), &estimate).unwrap()
+}
+
+/// Errors of the refined and of each closed-form camera transform, (mm, °).
+fn errors(dir: &Path) -> Vec<(String, f64, f64)> {
+    let truth = json(&dir.join("truth.json"));
+    let result = json(&dir.join("result.json"));
+    let key = if truth["setup"] == "eye-in-hand" {
+        "flange_from_cam"
+    } else {
+        "base_from_cam"
+    };
+    let true_pose = pose(&truth[key]);
+    let error = |estimate: &Pose| {
+        (
+            1e3 * translation_error_m(&true_pose, estimate),
+            rotation_error_rad(&true_pose, estimate).to_degrees(),
+        )
+    };
+    let camera = result["transforms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["child"] == "cam")
+        .unwrap();
+    let (t, r) = error(&pose(camera));
+    let mut all = vec![("refined".to_string(), t, r)];
+    for estimate in result["closed_form"].as_array().unwrap() {
+        let (t, r) = error(&pose(&estimate["camera"]["pose"]));
+        all.push((estimate["method"].as_str().unwrap().to_string(), t, r));
+    }
+    all
+}
+
+#[test]
+fn rendered_views_from_a_robot_give_the_hand_eye_within_a_tenth_of_a_millimetre() {
+    let mut nees = Vec::new();
+    for setup in ["eye-in-hand", "eye-to-hand"] {
+        let mut squares: Vec<(String, f64, f64, usize)> = Vec::new();
+        for seed in [61, 62, 63] {
+            let dir = tempfile::tempdir().unwrap();
+            render_hand_eye(dir.path(), seed, setup, &[]);
+            let output = calibrate(
+                dir.path(),
+                setup,
+                &dir.path().join("robot_poses.csv"),
+                &UNITS,
+            );
+            assert!(output.status.success(), "{}", stderr(&output));
+            let result = json(&dir.path().join("result.json"));
+            assert_eq!(result["kind"], "hand-eye");
+            assert_eq!(result["setup"], setup);
+            let names: Vec<(String, String)> = result["transforms"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|t| {
+                    (
+                        t["parent"].as_str().unwrap().to_string(),
+                        t["child"].as_str().unwrap().to_string(),
+                    )
+                })
+                .collect();
+            let expected = if setup == "eye-in-hand" {
+                [("flange", "cam"), ("base", "board")]
+            } else {
+                [("base", "cam"), ("flange", "board")]
+            };
+            for (parent, child) in expected {
+                assert!(
+                    names.contains(&(parent.to_string(), child.to_string())),
+                    "{names:?}"
+                );
+            }
+            nees.push(camera_nees(dir.path()));
+            for (method, t_mm, r_deg) in errors(dir.path()) {
+                eprintln!("{setup} seed {seed}: {method:<12} {t_mm:.3} mm {r_deg:.4}°");
+                match squares.iter_mut().find(|(m, ..)| *m == method) {
+                    Some(entry) => {
+                        entry.1 += t_mm * t_mm;
+                        entry.2 += r_deg * r_deg;
+                        entry.3 += 1;
+                    }
+                    None => squares.push((method.clone(), t_mm * t_mm, r_deg * r_deg, 1)),
+                }
+                if method == "refined" {
+                    assert!(
+                        t_mm <= 0.1 && r_deg <= 0.03,
+                        "{setup} seed {seed}: {t_mm:.3} mm, {r_deg:.4}°"
+                    );
+                }
+            }
+        }
+        for (method, t2, r2, n) in &squares {
+            eprintln!(
+                "{setup} RMS over {n} scenes: {method:<12} {:.3} mm {:.4}°",
+                (t2 / *n as f64).sqrt(),
+                (r2 / *n as f64).sqrt()
+            );
+        }
+    }
+    // Six draws of a χ²₆ average 6 ± 1.4: the covariance is honest, not
+    // tuned (the calib crate's synthetic test checks 50 trials).
+    let mean = nees.iter().sum::<f64>() / nees.len() as f64;
+    eprintln!("NEES of the camera transform: {nees:.2?}, mean {mean:.2}");
+    assert!((2.0..=12.0).contains(&mean), "mean NEES {mean:.2}");
+}
+
+#[test]
+fn rotations_about_one_axis_are_refused_naming_the_axis() {
+    let dir = tempfile::tempdir().unwrap();
+    render_hand_eye(dir.path(), 64, "eye-in-hand", &["--single-axis"]);
+    let output = calibrate(
+        dir.path(),
+        "eye-in-hand",
+        &dir.path().join("robot_poses.csv"),
+        &UNITS,
+    );
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("one axis") && message.contains("axis ("),
+        "{message}"
+    );
+    assert!(
+        !dir.path().join("result.json").exists(),
+        "no result written"
+    );
+}
+
+/// Rewrites `robot_poses.csv` with `change` applied to each data line.
+fn rewrite(dir: &Path, name: &str, change: impl Fn(usize, &str) -> String) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(dir.join("robot_poses.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    for (index, line) in lines.iter_mut().enumerate().skip(1) {
+        *line = change(index, line);
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    path
+}
+
+#[test]
+fn bad_robot_poses_and_counts_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    render_hand_eye(dir.path(), 65, "eye-to-hand", &[]);
+    // Millimetres declared as metres.
+    let millimetres = rewrite(dir.path(), "mm.csv", |_, line| {
+        let mut fields: Vec<String> = line.split(',').map(str::to_string).collect();
+        for value in &mut fields[1..4] {
+            *value = (value.parse::<f64>().unwrap() * 1e3).to_string();
+        }
+        fields.join(",")
+    });
+    let output = calibrate(dir.path(), "eye-to-hand", &millimetres, &UNITS);
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("mm.csv") && message.contains("millimetres"),
+        "{message}"
+    );
+    // NaN in the file (line 5: the header is line 1).
+    let nan = rewrite(dir.path(), "nan.csv", |index, line| {
+        if index == 4 {
+            let mut fields: Vec<&str> = line.split(',').collect();
+            fields[2] = "NaN";
+            fields.join(",")
+        } else {
+            line.to_string()
+        }
+    });
+    let output = calibrate(dir.path(), "eye-to-hand", &nan, &UNITS);
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("nan.csv") && message.contains("line 5"),
+        "{message}"
+    );
+    // Inverted robot poses: caught by the convention check.
+    let inverted = rewrite(dir.path(), "inverted.csv", |_, line| {
+        let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        let pose = Pose::from_parts(
+            Translation3::new(f[1], f[2], f[3]),
+            unit_quaternion_from_xyzw([f[4], f[5], f[6], f[7]]).unwrap(),
+        )
+        .inverse();
+        let t = pose.translation.vector;
+        let q = geometry::quaternion_xyzw(&pose.rotation);
+        format!(
+            "{},{},{},{},{},{},{},{}",
+            f[0], t.x, t.y, t.z, q[0], q[1], q[2], q[3]
+        )
+    });
+    let output = calibrate(dir.path(), "eye-to-hand", &inverted, &UNITS);
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(message.contains("inverted"), "{message}");
+    // One image fewer than poses.
+    std::fs::remove_file(dir.path().join("frames/000019.png")).unwrap();
+    let output = calibrate(
+        dir.path(),
+        "eye-to-hand",
+        &dir.path().join("robot_poses.csv"),
+        &UNITS,
+    );
+    assert!(!output.status.success());
+    let message = stderr(&output);
+    assert!(
+        message.contains("19 images") && message.contains("20 robot poses"),
+        "{message}"
+    );
+}
+
+#[test]
+fn kuka_eye_in_hand_reproduces_the_reference_closed_form_and_states_its_spread() {
+    let Some(folder) = shared_folder("data/real/handeye-ali2019-kuka2-eyeinhand") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let intrinsics = dir.path().join("kuka.yaml");
+    let output = benchvision(&[
+        "calibrate",
+        "intrinsics",
+        "--chessboard",
+        "24x17",
+        "--square",
+        "0.015",
+        "--input",
+        &text(&folder.join("images")),
+        "--out",
+        &text(&intrinsics),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let out = dir.path().join("hand_eye.json");
+    let output = benchvision(&[
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--chessboard",
+        "24x17",
+        "--square",
+        "0.015",
+        "--intrinsics",
+        &text(&intrinsics),
+        "--robot-poses",
+        &text(&folder.join("RobotPosesVec.txt")),
+        "--units",
+        "m",
+        "--rotation",
+        "matrix",
+        "--input",
+        &text(&folder.join("images")),
+        "--out",
+        &text(&out),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    eprintln!("{}", stdout(&output));
+    let result = json(&out);
+    // The README's Park row (OpenCV 5.1): T_cam2gripper t = (0.0144,
+    // −0.1079, −0.0819) m, rvec (−1.2074, 1.2836, −1.1828).
+    let reference = Pose::from_parts(
+        Translation3::new(0.0144, -0.1079, -0.0819),
+        nalgebra::UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(
+            -1.2074, 1.2836, -1.1828,
+        )),
+    );
+    let park = result["closed_form"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["method"] == "Park–Martin")
+        .unwrap();
+    let park = pose(&park["camera"]["pose"]);
+    let refined = pose(
+        result["transforms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t["parent"] == "flange")
+            .unwrap(),
+    );
+    let (park_mm, park_deg) = (
+        1e3 * translation_error_m(&reference, &park),
+        rotation_error_rad(&reference, &park).to_degrees(),
+    );
+    let (refined_mm, refined_deg) = (
+        1e3 * translation_error_m(&reference, &refined),
+        rotation_error_rad(&reference, &refined).to_degrees(),
+    );
+    eprintln!(
+        "KUKA: our Park–Martin {park_mm:.2} mm / {park_deg:.3}° from the reference Park row, refined {refined_mm:.2} mm / {refined_deg:.3}°"
+    );
+    // The reference is rounded to 0.1 mm and 1e-4 rad (0.006°).
+    assert!(park_mm < 0.3 && park_deg < 0.02);
+    assert!(refined_mm < 1.0 && refined_deg < 0.1);
+    assert_eq!(result["views_used"], 28);
+}

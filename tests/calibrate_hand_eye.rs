@@ -387,6 +387,90 @@ fn kuka_eye_in_hand_reproduces_the_reference_closed_form_and_states_its_spread()
     );
     // The reference is rounded to 0.1 mm and 1e-4 rad (0.006°).
     assert!(park_mm < 0.3 && park_deg < 0.02);
+    let spread_mm = result["target_spread"]["translation_mm"].as_f64().unwrap();
+    let spread_deg = result["target_spread"]["rotation_deg"].as_f64().unwrap();
+    eprintln!("KUKA: base_from_target spread {spread_mm:.2} mm / {spread_deg:.3}° (README: Park 0.67 mm / 0.045°)");
     assert!(refined_mm < 1.0 && refined_deg < 0.1);
+    assert!(spread_mm < 1.0 && spread_deg < 0.1);
     assert_eq!(result["views_used"], 28);
+}
+
+#[test]
+fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
+    let Some(folder) = shared_folder("data/real/handeye-industrialcal-charuco-eyetohand") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    // cal_data.yaml: rows 7, cols 5 squares, 0.036195 / 0.018256 m,
+    // DICT_6X6_250; its intrinsics have no distortion, so the lens is
+    // calibrated from the same nine images first (as the README advises).
+    let rig = dir.path().join("rig.toml");
+    std::fs::write(
+        &rig,
+        "reference = \"board\"\n\n[[camera]]\nname = \"mako\"\nintrinsics = \"mako.yaml\"\n\n[[target]]\nname = \"board\"\nkind = \"charuco\"\ndictionary = \"DICT_6X6_250\"\nsquares = [5, 7]\nsquare_length = 0.036195\nmarker_length = 0.018256\n",
+    )
+    .unwrap();
+    let output = benchvision(&[
+        "calibrate",
+        "intrinsics",
+        "--rig",
+        &text(&rig),
+        "--target",
+        "board",
+        "--input",
+        &text(&folder.join("images")),
+        "--out",
+        &text(&dir.path().join("mako.yaml")),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let out = dir.path().join("hand_eye.json");
+    let output = benchvision(&[
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-to-hand",
+        "--rig",
+        &text(&rig),
+        "--camera",
+        "mako",
+        "--target",
+        "board",
+        "--robot-poses",
+        &text(&folder.join("poses")),
+        "--units",
+        "m",
+        "--rotation",
+        "quat-xyzw",
+        "--input",
+        &text(&folder.join("images")),
+        "--out",
+        &text(&out),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    eprintln!("{}", stdout(&output));
+    let result = json(&out);
+    let spread_mm = result["target_spread"]["translation_mm"].as_f64().unwrap();
+    let spread_deg = result["target_spread"]["rotation_deg"].as_f64().unwrap();
+    // The README's Park row with recalibrated intrinsics (OpenCV 5.1):
+    // base_from_camera t = (−0.0177, 1.2595, 0.2905) m, spread 0.20° /
+    // 1.35 mm; the other methods 0.9–1.35 mm.
+    let reference = nalgebra::Vector3::new(-0.0177, 1.2595, 0.2905);
+    let camera = result["transforms"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["child"] == "mako")
+        .unwrap();
+    let ours = pose(camera).translation.vector;
+    let offset_mm = 1e3 * (ours - reference).norm();
+    eprintln!(
+        "industrial: flange_from_board spread {spread_mm:.2} mm / {spread_deg:.3}° over {} views; base_from_camera {:.2} mm from the README's Park row",
+        result["views_used"], offset_mm
+    );
+    assert_eq!(result["views_used"], 9);
+    assert!(
+        spread_mm <= 1.35 && spread_deg <= 0.21,
+        "{spread_mm:.2} mm / {spread_deg:.3}°"
+    );
+    assert!(offset_mm < 8.0, "{offset_mm:.1} mm");
 }

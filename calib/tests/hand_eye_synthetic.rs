@@ -304,10 +304,11 @@ fn contract_json_has_the_shape_of_interface_section_4() {
         .is_some_and(|rms| rms > 0.1 && rms < 0.4));
     assert!(json["residual_px"]["max"].as_f64().is_some());
     assert!(json["warnings"].is_array());
+    assert!(json["target_spread"]["translation_mm"].as_f64().is_some());
     let keys: Vec<&String> = json.as_object().expect("object").keys().collect();
     assert_eq!(
         keys.len(),
-        7,
-        "exactly kind, setup, transforms, views_used, views_rejected, residual_px, warnings: {keys:?}"
+        8,
+        "exactly kind, setup, transforms, views_used, views_rejected, residual_px, target_spread (beyond the contract: the consistency over views), warnings: {keys:?}"
     );
 }

@@ -221,6 +221,25 @@ pub fn calibrate_hand_eye(
             views.len()
         ));
     }
+    // The consistency figure of the data sets' READMEs: the target's pose in
+    // its parent from each kept view (reported robot pose, its own target
+    // pose) with the refined camera transform, about their mean.
+    let per_view_targets: Vec<Pose> = outcome
+        .problem
+        .views
+        .iter()
+        .map(|view| {
+            mounting.hand(&view.base_from_flange)
+                * refinement.state.parent_from_camera
+                * view.camera_from_target
+        })
+        .collect();
+    let target_spread = super::averaging::mean_and_spread(&per_view_targets)
+        .map(|(_, spread)| spread)
+        .unwrap_or(PoseSpread {
+            translation_m: f64::NAN,
+            rotation_rad: f64::NAN,
+        });
     let joint = refinement.joint_covariance;
     let block = |start: usize| -> Matrix6<f64> { joint.fixed_view::<6, 6>(start, start).into() };
     Ok(HandEyeResult {
@@ -235,6 +254,7 @@ pub fn calibrate_hand_eye(
         views: refinement.views,
         views_rejected: rejected,
         motion,
+        target_spread,
         warnings,
     })
 }

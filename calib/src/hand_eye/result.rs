@@ -4,6 +4,7 @@ use geometry::{quaternion_xyzw, PoseWithCovariance};
 use nalgebra::SMatrix;
 use serde_json::{json, Value};
 
+use super::averaging::PoseSpread;
 use super::closed_form::ClosedFormEstimate;
 use super::observability::MotionSummary;
 use super::refine::ViewResidual;
@@ -48,6 +49,9 @@ pub struct HandEyeResult {
     pub pose_variance_factor: Option<f64>,
     /// How much the robot turned between the views used.
     pub motion: MotionSummary,
+    /// Spread of the target's pose in its parent over the kept views, from
+    /// each view's own target pose and the refined camera transform.
+    pub target_spread: PoseSpread,
     pub warnings: Vec<String>,
 }
 
@@ -95,6 +99,10 @@ impl HandEyeResult {
             "views_used": self.views_used(),
             "views_rejected": rejected,
             "residual_px": residual,
+            "target_spread": {
+                "translation_mm": 1e3 * self.target_spread.translation_m,
+                "rotation_deg": self.target_spread.rotation_rad.to_degrees(),
+            },
             "warnings": self.warnings,
         })
     }
@@ -138,14 +146,11 @@ impl HandEyeResult {
             ));
         }
         let (translation_sigma, rotation_sigma) = self.parent_from_camera.sigmas();
-        lines.push(row(
-            "refined",
-            refined,
-            format!(
-                "σ {:.2} mm / {:.3}°",
-                translation_sigma * 1e3,
-                rotation_sigma.to_degrees()
-            ),
+        lines.push(row("refined", refined, self.target_spread.describe()));
+        lines.push(format!(
+            "refined 1σ: {:.3} mm / {:.4}°",
+            translation_sigma * 1e3,
+            rotation_sigma.to_degrees()
         ));
         lines.join("\n")
     }

@@ -164,3 +164,130 @@ fn second_camera_is_placed_and_fused_and_carries_targets_without_seeing_the_boar
         }
     }
 }
+
+/// The corners of the table board one camera sees, for the extrinsics.
+fn board_points(
+    detector: &charuco::RigDetector,
+    rig: &rig::Rig,
+    image: &Mat,
+) -> Vec<charuco::PointObservation> {
+    let detections = detector.detect(image).unwrap();
+    let index = rig
+        .targets
+        .iter()
+        .position(|t| t.name == rig.reference)
+        .unwrap();
+    let board = rig.targets[index].charuco().unwrap();
+    detections.targets[index]
+        .charuco_corners
+        .iter()
+        .map(|corner| charuco::PointObservation {
+            point_in_target: board.corner_in_board(corner.id),
+            pixel: corner.pixel,
+        })
+        .collect()
+}
+
+#[test]
+fn a_camera_that_never_sees_the_board_is_placed_from_the_first_frame_by_calibrated_extrinsics() {
+    let options = SahrOptions {
+        seed: 516,
+        occlude_one_marker: 0.0,
+        view: ViewRanges {
+            distance_m: (1.0, 1.3),
+            ..ViewRanges::default()
+        },
+        ..SahrOptions::default()
+    };
+    let renderer = SahrRenderer::new(&options).unwrap();
+    let rays = RayMap::new(renderer.camera()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let rig = two_camera_rig(&renderer, dir.path());
+    let front_from_top = Pose::from_parts(
+        Translation3::new(0.2, 0.0, 0.0),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), -6f64.to_radians()),
+    );
+    // The calibration session: both cameras see the table board.
+    let front_detector =
+        charuco::RigDetector::new(&rig, "front", DetectorParams::default()).unwrap();
+    let top_detector = charuco::RigDetector::new(&rig, "top", DetectorParams::default()).unwrap();
+    let mut session = Vec::new();
+    for frame in 0..6u64 {
+        let setup = renderer.frame_setup(frame).unwrap();
+        let table_from_top = setup.table_from_front * front_from_top;
+        let front = mat_of(
+            &render(
+                &setup.scene,
+                &rays,
+                &setup.table_from_front,
+                &setup.settings,
+            )
+            .unwrap(),
+        );
+        let top = mat_of(&render(&setup.scene, &rays, &table_from_top, &setup.settings).unwrap());
+        session.push(calib::SyncedFrame {
+            name: format!("frame {frame}"),
+            views: vec![
+                calib::ExtrinsicsView {
+                    camera: "front".into(),
+                    points: board_points(&front_detector, &rig, &front),
+                },
+                calib::ExtrinsicsView {
+                    camera: "top".into(),
+                    points: board_points(&top_detector, &rig, &top),
+                },
+            ],
+        });
+    }
+    let cameras = vec![
+        ("front".to_string(), *front_detector.camera()),
+        ("top".to_string(), *top_detector.camera()),
+    ];
+    let extrinsics =
+        calib::calibrate_extrinsics(&session, &cameras, &calib::ExtrinsicsOptions::default())
+            .unwrap();
+    let front_from_top_estimate = extrinsics
+        .cameras
+        .iter()
+        .find(|c| c.camera == "top")
+        .unwrap()
+        .reference_from_camera;
+    let calibration_error_mm =
+        1e3 * geometry::translation_error_m(&front_from_top, &front_from_top_estimate.pose);
+    eprintln!("front_from_top calibrated {calibration_error_mm:.3} mm from truth");
+    assert!(calibration_error_mm < 0.5);
+
+    // Tracking: the top camera never sees the board, from the first frame.
+    let mut relations = tracking::CameraRelations::default();
+    relations.insert_known("front", "top", &front_from_top_estimate);
+    let mut tracker = RigTracker::new(rig, DetectorParams::default())
+        .unwrap()
+        .with_camera_relations(relations);
+    for frame in 10..13u64 {
+        let setup = renderer.frame_setup(frame).unwrap();
+        let table_from_top = setup.table_from_front * front_from_top;
+        let front = mat_of(
+            &render(
+                &setup.scene,
+                &rays,
+                &setup.table_from_front,
+                &setup.settings,
+            )
+            .unwrap(),
+        );
+        let top_scene = without(&setup.scene, "table");
+        let top = mat_of(&render(&top_scene, &rays, &table_from_top, &setup.settings).unwrap());
+        let tracked = tracker.track(
+            frame,
+            frame as f64,
+            &[("front".into(), &front), ("top".into(), &top)],
+        );
+        let placed = pose_of(&tracked.record, "top")
+            .unwrap_or_else(|| panic!("frame {frame}: top not placed"));
+        let error_mm =
+            1e3 * geometry::translation_error_m(&table_from_top, &placed.estimate().unwrap().pose);
+        eprintln!("frame {frame}: top placed through front, {error_mm:.3} mm from truth");
+        assert_eq!(placed.cameras, vec!["front".to_string()]);
+        assert!(error_mm < 2.0, "frame {frame}: {error_mm:.3} mm");
+    }
+}

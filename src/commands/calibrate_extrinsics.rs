@@ -8,7 +8,7 @@ use anyhow::{bail, Context, Result};
 use calib::{
     calibrate_extrinsics, ExtrinsicsOptions, ExtrinsicsResult, ExtrinsicsView, SyncedFrame,
 };
-use charuco::{DetectorParams, MarkerPolarity, PointObservation, RigDetector};
+use charuco::{DetectorParams, MarkerPolarity, RigDetector};
 use clap::{Args, ValueEnum};
 use opencv::prelude::*;
 use rig::{Rig, TargetSpec};
@@ -166,7 +166,6 @@ fn synced_frames(
     target: &TargetSpec,
     detectors: &[RigDetector],
 ) -> Result<Vec<SyncedFrame>> {
-    let markers = target.markers();
     let mut inputs = open_inputs(&args.inputs, None)?;
     let bar = frame_bar(inputs.len_hint());
     let mut frames = Vec::new();
@@ -215,36 +214,7 @@ fn synced_frames(
                     continue;
                 }
             };
-            let points: Vec<PointObservation> = match target.charuco() {
-                Some(board) => detections.targets[target_index]
-                    .charuco_corners
-                    .iter()
-                    .map(|corner| PointObservation {
-                        point_in_target: board.corner_in_board(corner.id),
-                        pixel: corner.pixel,
-                    })
-                    .collect(),
-                None => detections
-                    .markers
-                    .iter()
-                    .filter(|marker| marker.target == target_index && marker.refined)
-                    .filter_map(|marker| {
-                        let model = markers.iter().find(|model| model.id == marker.id)?;
-                        Some(
-                            model
-                                .corners_in_target
-                                .iter()
-                                .zip(marker.corners_px)
-                                .map(|(point_in_target, pixel)| PointObservation {
-                                    point_in_target: *point_in_target,
-                                    pixel,
-                                })
-                                .collect::<Vec<_>>(),
-                        )
-                    })
-                    .flatten()
-                    .collect(),
-            };
+            let points = detections.target_points(target_index, target);
             if !points.is_empty() {
                 views.push(ExtrinsicsView { camera, points });
             }

@@ -240,32 +240,7 @@ impl TargetFinder {
                 if !matches!(result.outcome, TargetOutcome::Pose(_)) {
                     return Ok(None);
                 }
-                let points: Vec<PointObservation> = match spec.charuco() {
-                    Some(board) => result
-                        .charuco_corners
-                        .iter()
-                        .map(|corner| PointObservation {
-                            point_in_target: board.corner_in_board(corner.id),
-                            pixel: corner.pixel,
-                        })
-                        .collect(),
-                    None => {
-                        let models = spec.markers();
-                        detections
-                            .markers
-                            .iter()
-                            .filter(|m| m.target == *target_index && m.refined)
-                            .filter_map(|m| {
-                                let model = models.iter().find(|model| model.id == m.id)?;
-                                Some((0..4).map(move |k| PointObservation {
-                                    point_in_target: model.corners_in_target[k],
-                                    pixel: m.corners_px[k],
-                                }))
-                            })
-                            .flatten()
-                            .collect()
-                    }
-                };
+                let points = detections.target_points(*target_index, spec);
                 Ok((!points.is_empty()).then_some(points))
             }
         }

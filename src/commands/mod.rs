@@ -3,6 +3,7 @@
 pub mod calibrate;
 pub mod calibrate_extrinsics;
 pub mod calibrate_hand_eye;
+mod csv_fields;
 pub mod demo;
 pub mod print;
 pub mod register;

@@ -278,24 +278,8 @@ fn read_features(path: &Path, camera: Option<&geometry::CameraModel>) -> Result<
         let record = record.with_context(|| format!("cannot read {}", path.display()))?;
         let line = record.position().map_or(0, |p| p.line());
         let at = || format!("{} line {line}", path.display());
-        let number = |index: usize| -> Result<f64> {
-            let text = record.get(index).unwrap_or("");
-            let value: f64 = text.parse().with_context(|| {
-                format!(
-                    "{}: column {}: {text:?} is not a number",
-                    at(),
-                    &header[index]
-                )
-            })?;
-            if !value.is_finite() {
-                bail!(
-                    "{}: column {}: {text:?} is not a finite number",
-                    at(),
-                    &header[index]
-                );
-            }
-            Ok(value)
-        };
+        let number =
+            |index: usize| super::csv_fields::finite_number(&record, &header, index, &at());
         let name = record.get(name_column).unwrap_or("").to_string();
         if name.is_empty() {
             bail!("{}: the feature has no name", at());

@@ -237,24 +237,8 @@ fn retarget_file(input: &Path, output: &Path, map: &Similarity) -> Result<usize>
         let record = record.with_context(|| format!("cannot read {}", input.display()))?;
         let line = record.position().map_or(0, |p| p.line());
         let at = || format!("{} line {line}", input.display());
-        let number = |index: usize| -> Result<f64> {
-            let text = record.get(index).unwrap_or("");
-            let value: f64 = text.parse().with_context(|| {
-                format!(
-                    "{}: column {}: {text:?} is not a number",
-                    at(),
-                    &header[index]
-                )
-            })?;
-            if !value.is_finite() {
-                bail!(
-                    "{}: column {}: {text:?} is not a finite number",
-                    at(),
-                    &header[index]
-                );
-            }
-            Ok(value)
-        };
+        let number =
+            |index: usize| super::csv_fields::finite_number(&record, &header, index, &at());
         number(columns[0])?;
         let [x, y, z, qx, qy, qz, qw] = [
             number(columns[1])?,

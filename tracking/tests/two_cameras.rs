@@ -177,15 +177,7 @@ fn board_points(
         .iter()
         .position(|t| t.name == rig.reference)
         .unwrap();
-    let board = rig.targets[index].charuco().unwrap();
-    detections.targets[index]
-        .charuco_corners
-        .iter()
-        .map(|corner| charuco::PointObservation {
-            point_in_target: board.corner_in_board(corner.id),
-            pixel: corner.pixel,
-        })
-        .collect()
+    detections.target_points(index, &rig.targets[index])
 }
 
 #[test]

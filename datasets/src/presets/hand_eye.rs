@@ -500,12 +500,7 @@ pub fn write_hand_eye_scene(
     let mut true_poses = Vec::new();
     for frame in 0..u64::from(options.frames) {
         let HandEyeFrame { view, rendered } = renderer.render_frame(frame)?;
-        let line = serde_json::to_string(&rendered.truth).map_err(|source| DatasetError::Json {
-            frame,
-            path: sequence.truth_path().to_path_buf(),
-            source,
-        })?;
-        sequence.write(frame, &rendered.image, &line)?;
+        sequence.write_json(frame, &rendered.image, &rendered.truth)?;
         let pose = &view.base_from_flange_measured;
         let t = pose.translation.vector;
         let [qx, qy, qz, qw] = quaternion_xyzw(&pose.rotation);

@@ -823,12 +823,7 @@ pub fn write_scene(out_dir: &Path, options: &SahrOptions) -> Result<SceneSummary
     renderer.intrinsics().write_opencv_yaml(&intrinsics_path)?;
     for frame in 0..u64::from(options.frames) {
         let rendered = renderer.render_frame(frame)?;
-        let line = serde_json::to_string(&rendered.truth).map_err(|source| DatasetError::Json {
-            frame,
-            path: sequence.truth_path().to_path_buf(),
-            source,
-        })?;
-        sequence.write(frame, &rendered.image, &line)?;
+        sequence.write_json(frame, &rendered.image, &rendered.truth)?;
     }
     let (truth_path, frame_paths) = sequence.finish()?;
     Ok(SceneSummary {

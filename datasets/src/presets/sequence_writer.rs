@@ -35,11 +35,6 @@ impl SequenceWriter {
         })
     }
 
-    /// The truth file being written (for error messages).
-    pub(crate) fn truth_path(&self) -> &Path {
-        &self.truth_path
-    }
-
     /// Saves frame `frame` as PNG and appends its truth line.
     pub(crate) fn write<P, C>(
         &mut self,
@@ -65,6 +60,27 @@ impl SequenceWriter {
         })?;
         self.frame_paths.push(path);
         Ok(())
+    }
+
+    /// [`SequenceWriter::write`] with the truth serialised as its JSON line.
+    pub(crate) fn write_json<P, C, T>(
+        &mut self,
+        frame: u64,
+        image: &image::ImageBuffer<P, C>,
+        truth: &T,
+    ) -> Result<(), DatasetError>
+    where
+        P: image::PixelWithColorType,
+        [P::Subpixel]: image::EncodableLayout,
+        C: std::ops::Deref<Target = [P::Subpixel]>,
+        T: serde::Serialize,
+    {
+        let line = serde_json::to_string(truth).map_err(|source| DatasetError::Json {
+            frame,
+            path: self.truth_path.clone(),
+            source,
+        })?;
+        self.write(frame, image, &line)
     }
 
     /// Flushes the truth file: `(truth path, frame paths)`.

@@ -156,6 +156,46 @@ pub struct ImageDetections {
     pub targets: Vec<TargetResult>,
 }
 
+impl ImageDetections {
+    /// What this image measured of target `target` (whose spec is `spec`):
+    /// its ChArUco corners for a board, else the corners of its refined
+    /// markers, each with its place in the target frame — the points a
+    /// calibration fits.
+    pub fn target_points(&self, target: usize, spec: &TargetSpec) -> Vec<PointObservation> {
+        match spec.charuco() {
+            Some(board) => self
+                .targets
+                .get(target)
+                .map(|result| {
+                    result
+                        .charuco_corners
+                        .iter()
+                        .map(|corner| PointObservation {
+                            point_in_target: board.corner_in_board(corner.id),
+                            pixel: corner.pixel,
+                        })
+                        .collect()
+                })
+                .unwrap_or_default(),
+            None => {
+                let models = spec.markers();
+                self.markers
+                    .iter()
+                    .filter(|marker| marker.target == target && marker.refined)
+                    .filter_map(|marker| {
+                        let model = models.iter().find(|model| model.id == marker.id)?;
+                        Some((0..4).map(move |k| PointObservation {
+                            point_in_target: model.corners_in_target[k],
+                            pixel: marker.corners_px[k],
+                        }))
+                    })
+                    .flatten()
+                    .collect()
+            }
+        }
+    }
+}
+
 struct TargetModel {
     spec: TargetSpec,
     /// Marker id → corners in the target frame.

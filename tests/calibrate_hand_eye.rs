@@ -474,3 +474,65 @@ fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
     );
     assert!(offset_mm < 8.0, "{offset_mm:.1} mm");
 }
+
+#[test]
+fn given_target_poses_replace_the_images() {
+    let dir = tempfile::tempdir().unwrap();
+    render_hand_eye(dir.path(), 66, "eye-in-hand", &[]);
+    // camera_from_board per frame from the renderer's truth, perturbed by
+    // 0.2 mm / 0.02° as a detector would leave it.
+    let truth = std::fs::read_to_string(dir.path().join("truth.jsonl")).unwrap();
+    let mut csv = String::from("frame,x,y,z,qx,qy,qz,qw\n");
+    for (index, line) in truth.lines().enumerate() {
+        let record: Value = serde_json::from_str(line).unwrap();
+        let board_from_cam = record["poses"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|p| p["child"] == "cam")
+            .unwrap();
+        let wobble = 2e-4 * if index % 2 == 0 { 1.0 } else { -1.0 };
+        let delta =
+            geometry::Tangent6::new(wobble, -wobble, wobble, 3.5e-4 * wobble / 2e-4, 0.0, 0.0);
+        let camera_from_board = geometry::perturb(&pose(board_from_cam).inverse(), &delta);
+        let t = camera_from_board.translation.vector;
+        let q = geometry::quaternion_xyzw(&camera_from_board.rotation);
+        csv += &format!(
+            "{index},{},{},{},{},{},{},{}\n",
+            t.x, t.y, t.z, q[0], q[1], q[2], q[3]
+        );
+    }
+    let target_poses = dir.path().join("target_poses.csv");
+    std::fs::write(&target_poses, csv).unwrap();
+    let output = benchvision(&[
+        "calibrate",
+        "hand-eye",
+        "--setup",
+        "eye-in-hand",
+        "--camera",
+        "cam",
+        "--target",
+        "board",
+        "--robot-poses",
+        &text(&dir.path().join("robot_poses.csv")),
+        "--units",
+        "m",
+        "--rotation",
+        "quat-xyzw",
+        "--target-poses",
+        &text(&target_poses),
+        "--target-pose-sigma-mm",
+        "0.2",
+        "--target-pose-sigma-deg",
+        "0.02",
+        "--out",
+        &text(&dir.path().join("result.json")),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let (_, t_mm, r_deg) = errors(dir.path()).remove(0);
+    eprintln!("from given target poses: {t_mm:.3} mm, {r_deg:.4}°");
+    assert!(t_mm < 0.5 && r_deg < 0.05, "{t_mm:.3} mm, {r_deg:.4}°");
+    let result = json(&dir.path().join("result.json"));
+    assert_eq!(result["views_used"], 20);
+    assert!(result["residual_px"]["rms"].is_null());
+}

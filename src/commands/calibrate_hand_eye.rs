@@ -57,8 +57,9 @@ pub enum Rotation {
 pub struct HandEyeArgs {
     #[arg(long, value_enum)]
     pub setup: Setup,
-    /// The rig naming the camera (with its intrinsics) and the target.
-    #[arg(long, required_unless_present = "intrinsics")]
+    /// The rig naming the camera (with its intrinsics) and the target (not
+    /// needed with --chessboard or --target-poses).
+    #[arg(long, required_unless_present_any = ["intrinsics", "target_poses"])]
     pub rig: Option<PathBuf>,
     /// The camera's name (in the rig, and in the result).
     #[arg(long, default_value = "camera")]

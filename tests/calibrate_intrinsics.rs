@@ -208,3 +208,46 @@ fn too_few_views_and_a_target_that_is_no_board_are_clear_errors() {
         stderr(&pattern)
     );
 }
+
+#[test]
+fn a_video_of_an_inverted_board_calibrates_like_caliscope() {
+    let Some(folder) = shared_folder("data/real/caliscope-charuco-4cam") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig.toml");
+    // charuco.toml: 4 × 5 squares, DICT_4X4_1000, 5.4 cm, markers 0.75 of a
+    // square, printed white on black.
+    std::fs::write(
+        &rig,
+        "reference = \"board\"\n\n[[target]]\nname = \"board\"\nkind = \"charuco\"\ndictionary = \"DICT_4X4_1000\"\nsquares = [4, 5]\nsquare_length = 0.054\nmarker_length = 0.0405\nlayout = \"opencv\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("cam_0.yaml");
+    let output = benchvision(&[
+        "calibrate",
+        "intrinsics",
+        "--rig",
+        &text(&rig),
+        "--target",
+        "board",
+        "--input",
+        &text(&folder.join("cam_0.mp4")),
+        "--polarity",
+        "white-on-black",
+        "--out",
+        &text(&out),
+    ]);
+    assert!(output.status.success(), "{}", stderr(&output));
+    let json = report(&dir.path().join("cam_0.json"));
+    let (fx, fy, _, _) = focal_and_centre(&out);
+    let sigma_fx = json["std_deviations"]["fx"].as_f64().unwrap();
+    // camera_array.toml, cam 0: fx 903.55, fy 907.88 (caliscope's own
+    // calibration, reprojection 0.54 px).
+    eprintln!(
+        "caliscope cam_0 video: fx {fx:.1} ± {sigma_fx:.1} (caliscope 903.6), fy {fy:.1} (907.9), {} views, RMS {:.3} px",
+        json["views_used"], json["residual_px"]["rms"]
+    );
+    assert!(json["views_used"].as_u64().unwrap() >= 15);
+    assert!((fx - 903.55).abs() < 3.0 * sigma_fx && (fx - 903.55).abs() / 903.55 < 0.02);
+}

@@ -8,7 +8,7 @@ use calib::intrinsics::{
     calibrate_intrinsics, candidate, guess_intrinsics, select_views, BoardCorners,
     BoardViewDetector, CalibrationView, Chessboard, IntrinsicsOptions, IntrinsicsResult, LensModel,
 };
-use charuco::LensKnowledge;
+use charuco::{LensKnowledge, MarkerPolarity};
 use clap::{Args, Subcommand, ValueEnum};
 use opencv::core::Mat;
 use opencv::prelude::*;
@@ -69,6 +69,9 @@ pub struct IntrinsicsArgs {
     /// Look at every N-th frame of a video (default: about 300 frames in all).
     #[arg(long)]
     pub every: Option<u64>,
+    /// How the board's markers are printed.
+    #[arg(long, value_enum, default_value = "black-on-white")]
+    pub polarity: super::calibrate_extrinsics::Polarity,
 }
 
 pub fn run(command: &CalibrateCommand) -> Result<()> {
@@ -150,15 +153,15 @@ pub fn intrinsics(args: &IntrinsicsArgs) -> Result<IntrinsicsResult> {
             let rig_path = args.rig.as_ref().context("--rig is required")?;
             let target = args.target.as_ref().context("--target is required")?;
             let rig = rig::Rig::load_targets(rig_path)?;
-            board_intrinsics(
-                &rig,
+            let session = BoardSession {
+                rig: &rig,
                 target,
-                &frames,
+                polarity: args.polarity.into(),
                 width,
                 height,
-                args.max_views,
-                &options,
-            )?
+                max_views: args.max_views,
+            };
+            session.intrinsics(&frames, &options)?
         }
     };
     report(&result);
@@ -170,65 +173,73 @@ pub fn intrinsics(args: &IntrinsicsArgs) -> Result<IntrinsicsResult> {
 /// chessboard corners detected with the intrinsics of the pass before.
 const BOARD_PASSES: usize = 2;
 
-fn board_intrinsics(
-    rig: &rig::Rig,
-    target: &str,
-    frames: &[(u64, String, Mat)],
+/// A ChArUco board calibration: which board, printed how, in which images.
+struct BoardSession<'a> {
+    rig: &'a rig::Rig,
+    target: &'a str,
+    polarity: MarkerPolarity,
     width: u32,
     height: u32,
     max_views: usize,
-    options: &IntrinsicsOptions,
-) -> Result<IntrinsicsResult> {
-    let diagonal = f64::from(width).hypot(f64::from(height));
-    let first = BoardViewDetector::new(
-        rig,
-        target,
-        guess_intrinsics(width, height),
-        LensKnowledge::Approximate,
-    )?;
-    let mut candidates = Vec::new();
-    for (_, name, image) in frames {
-        if let Some(view) = first.view(name, image, BoardCorners::MarkerCorners)? {
-            candidates.push(candidate(view, image)?);
-        }
-    }
-    let views = selected(candidates, max_views, diagonal);
-    let chosen: Vec<&(u64, String, Mat)> = frames
-        .iter()
-        .filter(|(_, name, _)| views.iter().any(|view| &view.name == name))
-        .collect();
-    let mut result = calibrate_intrinsics(views, width, height, options)?;
-    eprintln!(
-        "pass 1 (marker corners): {} views, RMS {:.3} px",
-        result.per_view_rms_px.len(),
-        result.rms_px
-    );
-    for pass in 0..BOARD_PASSES {
+}
+
+impl BoardSession<'_> {
+    fn detector(&self, intrinsics: rig::Intrinsics) -> Result<BoardViewDetector> {
         // Calibration views keep the loose pose check throughout: a real
         // lens may fit a board only to half a pixel until it is known, and
         // the views must not change from pass to pass; the board's code
         // check still refuses poses a square off.
-        let detector = BoardViewDetector::new(
-            rig,
-            target,
-            result.intrinsics.clone(),
+        Ok(BoardViewDetector::new(
+            self.rig,
+            self.target,
+            intrinsics,
             LensKnowledge::Approximate,
-        )?;
-        let mut views: Vec<CalibrationView> = Vec::new();
-        for (_, name, image) in &chosen {
-            if let Some(view) = detector.view(name, image, BoardCorners::ChessboardCorners)? {
-                views.push(view);
+            self.polarity,
+        )?)
+    }
+
+    fn intrinsics(
+        &self,
+        frames: &[(u64, String, Mat)],
+        options: &IntrinsicsOptions,
+    ) -> Result<IntrinsicsResult> {
+        let diagonal = f64::from(self.width).hypot(f64::from(self.height));
+        let first = self.detector(guess_intrinsics(self.width, self.height))?;
+        let mut candidates = Vec::new();
+        for (_, name, image) in frames {
+            if let Some(view) = first.view(name, image, BoardCorners::MarkerCorners)? {
+                candidates.push(candidate(view, image)?);
             }
         }
-        result = calibrate_intrinsics(views, width, height, options)?;
+        let views = selected(candidates, self.max_views, diagonal);
+        let chosen: Vec<&(u64, String, Mat)> = frames
+            .iter()
+            .filter(|(_, name, _)| views.iter().any(|view| &view.name == name))
+            .collect();
+        let mut result = calibrate_intrinsics(views, self.width, self.height, options)?;
         eprintln!(
-            "pass {} (chessboard corners): {} views, RMS {:.3} px",
-            pass + 2,
+            "pass 1 (marker corners): {} views, RMS {:.3} px",
             result.per_view_rms_px.len(),
             result.rms_px
         );
+        for pass in 0..BOARD_PASSES {
+            let detector = self.detector(result.intrinsics.clone())?;
+            let mut views: Vec<CalibrationView> = Vec::new();
+            for (_, name, image) in &chosen {
+                if let Some(view) = detector.view(name, image, BoardCorners::ChessboardCorners)? {
+                    views.push(view);
+                }
+            }
+            result = calibrate_intrinsics(views, self.width, self.height, options)?;
+            eprintln!(
+                "pass {} (chessboard corners): {} views, RMS {:.3} px",
+                pass + 2,
+                result.per_view_rms_px.len(),
+                result.rms_px
+            );
+        }
+        Ok(result)
     }
-    Ok(result)
 }
 
 fn selected(

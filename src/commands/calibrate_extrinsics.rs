@@ -48,11 +48,22 @@ pub struct ExtrinsicsArgs {
     pub every: u64,
 }
 
+/// How a target's markers are printed (shared by the calibrate commands).
 #[derive(Debug, Clone, Copy, ValueEnum)]
 pub enum Polarity {
     BlackOnWhite,
     WhiteOnBlack,
     Either,
+}
+
+impl From<Polarity> for MarkerPolarity {
+    fn from(polarity: Polarity) -> MarkerPolarity {
+        match polarity {
+            Polarity::BlackOnWhite => MarkerPolarity::BlackOnWhite,
+            Polarity::WhiteOnBlack => MarkerPolarity::WhiteOnBlack,
+            Polarity::Either => MarkerPolarity::Either,
+        }
+    }
 }
 
 /// The contract's calibration JSON (section 4) for extrinsics.
@@ -111,11 +122,7 @@ pub fn run(args: &ExtrinsicsArgs) -> Result<ExtrinsicsResult> {
     };
     let target = &rig.targets[target_index];
     let params = DetectorParams {
-        polarity: match args.polarity {
-            Polarity::BlackOnWhite => MarkerPolarity::BlackOnWhite,
-            Polarity::WhiteOnBlack => MarkerPolarity::WhiteOnBlack,
-            Polarity::Either => MarkerPolarity::Either,
-        },
+        polarity: args.polarity.into(),
         ..DetectorParams::default()
     };
     let mut cameras = Vec::new();

@@ -104,6 +104,9 @@ pub struct HandEyeArgs {
     pub robot_sigma_mm: f64,
     #[arg(long, default_value_t = 0.01)]
     pub robot_sigma_deg: f64,
+    /// How the target's markers are printed.
+    #[arg(long, value_enum, default_value = "black-on-white")]
+    pub polarity: super::calibrate_extrinsics::Polarity,
     /// The result JSON (contract section 4); `<stem>.yaml` is written too.
     #[arg(long)]
     pub out: PathBuf,
@@ -268,6 +271,7 @@ fn finder(args: &HandEyeArgs) -> Result<(TargetFinder, CameraModel)> {
     // square off) and the refinement weighs and rejects views itself.
     let params = DetectorParams {
         lens: LensKnowledge::Approximate,
+        polarity: args.polarity.into(),
         ..DetectorParams::default()
     };
     let detector = RigDetector::new(&rig, &args.camera, params)?;

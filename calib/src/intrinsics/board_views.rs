@@ -8,7 +8,9 @@
 //! later passes detect the chessboard corners with the intrinsics of the
 //! pass before.
 
-use charuco::{DetectorParams, ImageDetections, LensKnowledge, RigDetector, TargetOutcome};
+use charuco::{
+    DetectorParams, ImageDetections, LensKnowledge, MarkerPolarity, RigDetector, TargetOutcome,
+};
 use nalgebra::{Matrix3, Point2, Point3};
 use opencv::calib3d;
 use opencv::core::{Mat, Point2f, Scalar, Size, Vector};
@@ -70,12 +72,14 @@ pub struct BoardViewDetector {
 
 impl BoardViewDetector {
     /// A detector of `target` (a ChArUco board of `rig`) for a camera with
-    /// `intrinsics`, known as well as `lens` says.
+    /// `intrinsics`, known as well as `lens` says, its markers printed as
+    /// `polarity` says.
     pub fn new(
         rig: &Rig,
         target: &str,
         intrinsics: Intrinsics,
         lens: LensKnowledge,
+        polarity: MarkerPolarity,
     ) -> Result<Self, CalibError> {
         let Some(spec) = rig.target(target) else {
             let known: Vec<&str> = rig.targets.iter().map(|t| t.name.as_str()).collect();
@@ -103,6 +107,7 @@ impl BoardViewDetector {
         }];
         let params = DetectorParams {
             lens,
+            polarity,
             ..DetectorParams::default()
         };
         let detector = RigDetector::new(&only_this, CALIBRATING, params).map_err(|error| {

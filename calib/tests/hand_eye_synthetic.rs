@@ -312,3 +312,32 @@ fn contract_json_has_the_shape_of_interface_section_4() {
         "exactly kind, setup, transforms, views_used, views_rejected, residual_px, target_spread (beyond the contract: the consistency over views), warnings: {keys:?}"
     );
 }
+
+/// A common complaint about hand-eye tools: the answer moves when the
+/// samples are shuffled. Ours does not (all pairs of views, one joint fit).
+#[test]
+fn shuffling_the_views_does_not_move_the_result() {
+    for mounting in [Mounting::EyeInHand, Mounting::EyeToHand] {
+        let scene = synthetic_scene(mounting, 77, SceneSpec::default());
+        let forward = calibrate(&scene);
+        let mut shuffled = Scene {
+            views: scene.views.clone(),
+            ..synthetic_scene(mounting, 77, SceneSpec::default())
+        };
+        // A fixed permutation: reversed, then odd positions first.
+        shuffled.views.reverse();
+        let (odd, even): (Vec<_>, Vec<_>) = shuffled
+            .views
+            .into_iter()
+            .enumerate()
+            .partition(|(index, _)| index % 2 == 1);
+        shuffled.views = odd.into_iter().chain(even).map(|(_, view)| view).collect();
+        let permuted = calibrate(&shuffled);
+        let (t_mm, r_deg) = errors(
+            &forward.parent_from_camera.pose,
+            &permuted.parent_from_camera.pose,
+        );
+        eprintln!("{mounting:?}: shuffled views move the result by {t_mm:.2e} mm, {r_deg:.2e}°");
+        assert!(t_mm < 1e-4 && r_deg < 1e-5, "{t_mm} mm, {r_deg}°");
+    }
+}

@@ -35,7 +35,9 @@ enum Command {
     Register(commands::register::RegisterArgs),
     /// Move a taught trajectory between the robot's and a board's frame.
     Retarget(commands::retarget::RetargetArgs),
-    /// Calibrate: camera intrinsics.
+    /// Learn the band's colour from an image of the empty board; writes the rig back.
+    BandColour(commands::band_colour::BandColourArgs),
+    /// Calibrate: camera intrinsics, camera-to-camera extrinsics, hand-eye.
     #[command(subcommand)]
     Calibrate(commands::calibrate::CalibrateCommand),
 }
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Register(args) => commands::register::run(&args),
         Command::Retarget(args) => commands::retarget::run(&args),
         Command::Calibrate(command) => commands::calibrate::run(&command),
+        Command::BandColour(args) => commands::band_colour::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

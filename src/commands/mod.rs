@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod band_colour;
 pub mod calibrate;
 pub mod calibrate_extrinsics;
 pub mod calibrate_hand_eye;

@@ -23,6 +23,9 @@ const MIN_RING_AREA_SHARE: f64 = 1e-4;
 /// Failures of OpenCV calls (not of the band: those are [`BandOutcome::Lost`]).
 #[derive(Debug, thiserror::Error)]
 pub enum BandError {
+    /// No colour model could be learned.
+    #[error("no band colour learned: {reason}")]
+    NoColour { reason: String },
     #[error("OpenCV {operation} failed: {message}")]
     OpenCv {
         operation: &'static str,

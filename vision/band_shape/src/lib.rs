@@ -16,6 +16,7 @@
 mod closed_loop;
 mod extract;
 mod hidden;
+mod learn_colour;
 mod pegs;
 mod shape_error;
 mod taut_bridge;
@@ -25,6 +26,7 @@ mod tracker;
 pub use closed_loop::ClosedLoop;
 pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};
 pub use hidden::HiddenDisc;
+pub use learn_colour::learn_band_colour;
 pub use pegs::{pegs_inside, pegs_touched};
 pub use shape_error::{shape_error, ShapeError};
 pub use taut_loop::{taut_loop, LoopPiece, TautLoop, TautLoopError};

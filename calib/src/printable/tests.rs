@@ -2,6 +2,7 @@
 //! every marker decoding to its id, the scale marks at their lengths, the
 //! PDF's page size.
 
+use super::text::id_list;
 use super::*;
 use geometry::Pose;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};

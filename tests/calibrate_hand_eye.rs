@@ -468,8 +468,10 @@ fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
         result["views_used"], offset_mm
     );
     assert_eq!(result["views_used"], 9);
+    // The bar is 1 mm / 0.2°; with the robot noise measured from
+    // the data (5.8× the declared) it is met to 0.01 mm.
     assert!(
-        spread_mm <= 1.35 && spread_deg <= 0.21,
+        spread_mm <= 1.05 && spread_deg <= 0.2,
         "{spread_mm:.2} mm / {spread_deg:.3}°"
     );
     assert!(offset_mm < 8.0, "{offset_mm:.1} mm");

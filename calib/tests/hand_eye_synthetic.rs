@@ -341,3 +341,33 @@ fn shuffling_the_views_does_not_move_the_result() {
         assert!(t_mm < 1e-4 && r_deg < 1e-5, "{t_mm} mm, {r_deg}°");
     }
 }
+
+/// A robot five times noisier than declared: the refinement measures it
+/// from the robot corrections, says so, and its covariance stays honest.
+#[test]
+fn a_robot_noisier_than_declared_is_measured_and_the_covariance_stays_honest() {
+    const TRIALS: u64 = 30;
+    let spec = || SceneSpec {
+        robot_translation_sigma_m: 5e-4,
+        robot_rotation_sigma_rad: 0.05f64.to_radians(),
+        ..SceneSpec::default()
+    };
+    for mounting in [Mounting::EyeInHand, Mounting::EyeToHand] {
+        let (mut total, mut warned) = (0.0, 0);
+        for trial in 0..TRIALS {
+            let scene = synthetic_scene(mounting, 3000 + trial, spec());
+            // Declared: the default 0.1 mm / 0.01°.
+            let result = calibrate(&scene);
+            total += nees(&scene.true_parent_from_camera, &result.parent_from_camera)
+                .expect("positive definite");
+            warned += usize::from(result.warnings.iter().any(|w| w.contains("noisier than")));
+        }
+        let mean = total / TRIALS as f64;
+        eprintln!("{mounting:?}: robot 5× noisier than declared: mean NEES {mean:.2}, warned in {warned} of {TRIALS}");
+        assert!(
+            (3.0..=12.0).contains(&mean),
+            "{mounting:?}: mean NEES {mean:.2}"
+        );
+        assert_eq!(warned, TRIALS as usize);
+    }
+}

@@ -212,6 +212,7 @@ pub fn calibrate_hand_eye(
         &refinement.views,
         refinement.pixel_sigma_estimate_px,
         refinement.pose_variance_factor,
+        refinement.robot_variance_factor,
         options,
     ));
     if rejected.len() as f64 > REJECTED_FRACTION_WARNING * views.len() as f64 {
@@ -374,9 +375,19 @@ fn noise_warnings(
     views: &[super::ViewResidual],
     pixel_sigma_estimate_px: Option<f64>,
     pose_variance_factor: Option<f64>,
+    robot_variance_factor: f64,
     options: &HandEyeOptions,
 ) -> Vec<String> {
     let mut warnings = Vec::new();
+    if robot_variance_factor.sqrt() > POSE_SCALE_WARNING {
+        warnings.push(format!(
+            "the robot poses are {:.2}× noisier than the declared {:.2} mm / {:.3}°: the \
+             refinement and its covariance use the larger noise",
+            robot_variance_factor.sqrt(),
+            options.robot_translation_sigma_m * 1e3,
+            options.robot_rotation_sigma_rad.to_degrees()
+        ));
+    }
     if let Some(sigma) = pixel_sigma_estimate_px {
         if sigma < options.pixel_sigma_floor_px {
             warnings.push(format!(

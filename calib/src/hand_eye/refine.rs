@@ -7,8 +7,9 @@
 //! correction. The covariance `H⁻¹` at the solution therefore holds the
 //! robot noise (declared) and the observation noise (estimated): pixel σ̂²
 //! from the weighted residuals over their degrees of freedom
-//! `2 n − tr(H_px H⁻¹)`, with a floor; the given target-pose covariances are
-//! scaled up (never down) when the residuals say they are optimistic.
+//! `2 n − tr(H_px H⁻¹)`, with a floor; the given target-pose covariances and
+//! the declared robot noise are scaled up (never down) when the residuals
+//! and the robot corrections say they are optimistic.
 
 mod model;
 mod outliers;
@@ -95,6 +96,8 @@ pub(crate) struct Refinement {
     pub pixel_sigma_estimate_px: Option<f64>,
     /// Variance factor applied to the given target-pose covariances (≥ 1).
     pub pose_variance_factor: Option<f64>,
+    /// Variance factor applied to the declared robot-pose noise (≥ 1).
+    pub robot_variance_factor: f64,
     pub views: Vec<ViewResidual>,
 }
 
@@ -102,6 +105,7 @@ pub(crate) struct Refinement {
 struct NoiseEstimate {
     pixel_sigma_px: Option<f64>,
     pose_variance_factor: Option<f64>,
+    robot_variance_factor: f64,
 }
 
 /// Refines from `initial`.
@@ -117,6 +121,7 @@ pub(crate) fn refine(
     let mut noise = Noise {
         pixel_sigma_px: 1.0,
         pose_scale: 1.0,
+        robot_scale: 1.0,
     };
     let mut weights = Vec::new();
     let mut previous: Option<Noise> = None;
@@ -143,9 +148,11 @@ pub(crate) fn refine(
         let estimate = estimate_noise(problem, &state, &weights, &noise)
             .ok_or_else(|| not_converged("the information matrix is singular"))?;
         noise.pose_scale = estimate.pose_variance_factor.unwrap_or(1.0).sqrt();
+        noise.robot_scale = estimate.robot_variance_factor.sqrt();
         let settled = previous.is_some_and(|previous| {
             relative_change(previous.pixel_sigma_px, noise.pixel_sigma_px) < NOISE_TOLERANCE
                 && relative_change(previous.pose_scale, noise.pose_scale) < NOISE_TOLERANCE
+                && relative_change(previous.robot_scale, noise.robot_scale) < NOISE_TOLERANCE
         });
         if settled {
             break;
@@ -159,6 +166,7 @@ pub(crate) fn refine(
             .pixel_sigma_px
             .map_or(1.0, |sigma| sigma.max(settings.pixel_sigma_floor_px)),
         pose_scale: estimate.pose_variance_factor.unwrap_or(1.0).sqrt(),
+        robot_scale: estimate.robot_variance_factor.sqrt(),
     };
     let linearisation = model::linearise(problem, &state, &weights)
         .ok_or_else(|| not_converged("a target point left the camera model's domain"))?;
@@ -180,6 +188,7 @@ pub(crate) fn refine(
             .map(|sigma| sigma.max(settings.pixel_sigma_floor_px)),
         pixel_sigma_estimate_px: estimate.pixel_sigma_px,
         pose_variance_factor: estimate.pose_variance_factor,
+        robot_variance_factor: estimate.robot_variance_factor,
         views,
     })
 }
@@ -244,9 +253,18 @@ fn estimate_noise(
         let freedom = residuals - absorbed(&linearisation.poses.information, noise.pose_scale);
         (linearisation.poses.cost / freedom.max(0.5 * residuals)).max(1.0)
     });
+    // The robot corrections against the declared robot noise, over their
+    // own degrees of freedom: a robot less accurate than declared scales
+    // its noise up (never down, as for the target poses).
+    let robot_variance_factor = {
+        let residuals = (6 * problem.views.len()) as f64;
+        let freedom = residuals - absorbed(&linearisation.priors.information, noise.robot_scale);
+        (linearisation.priors.cost / freedom.max(0.5 * residuals)).max(1.0)
+    };
     Some(NoiseEstimate {
         pixel_sigma_px,
         pose_variance_factor,
+        robot_variance_factor,
     })
 }
 

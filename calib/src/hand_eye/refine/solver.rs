@@ -25,6 +25,8 @@ pub(super) struct Noise {
     pub pixel_sigma_px: f64,
     /// Multiplier of the given target-pose standard deviations.
     pub pose_scale: f64,
+    /// Multiplier of the declared robot-pose standard deviations.
+    pub robot_scale: f64,
 }
 
 /// The combined normal equations `H`, `g` and cost under `noise`.
@@ -34,15 +36,16 @@ pub(super) fn combine(
 ) -> (DMatrix<f64>, DVector<f64>, f64) {
     let pixel = 1.0 / noise.pixel_sigma_px.powi(2);
     let pose = 1.0 / noise.pose_scale.powi(2);
+    let robot = 1.0 / noise.robot_scale.powi(2);
     let information = &linearisation.pixels.information * pixel
         + &linearisation.poses.information * pose
-        + &linearisation.priors.information;
+        + &linearisation.priors.information * robot;
     let gradient = &linearisation.pixels.gradient * pixel
         + &linearisation.poses.gradient * pose
-        + &linearisation.priors.gradient;
+        + &linearisation.priors.gradient * robot;
     let cost = linearisation.pixels.cost * pixel
         + linearisation.poses.cost * pose
-        + linearisation.priors.cost;
+        + linearisation.priors.cost * robot;
     (information, gradient, cost)
 }
 
@@ -63,7 +66,7 @@ pub(super) fn cost(problem: &Problem, state: &State, weights: &[Vec<f64>], noise
         if let Some(pose) = residuals.whitened_pose {
             total += pose.norm_squared() / noise.pose_scale.powi(2);
         }
-        total += residuals.whitened_correction.norm_squared();
+        total += residuals.whitened_correction.norm_squared() / noise.robot_scale.powi(2);
     }
     total
 }

@@ -443,6 +443,7 @@ fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
         "quat-xyzw",
         "--input",
         &text(&folder.join("images")),
+        "--refine-lens",
         "--out",
         &text(&out),
     ]);
@@ -451,6 +452,7 @@ fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
     let result = json(&out);
     let spread_mm = result["target_spread"]["translation_mm"].as_f64().unwrap();
     let spread_deg = result["target_spread"]["rotation_deg"].as_f64().unwrap();
+    assert!(dir.path().join("hand_eye.intrinsics.yaml").exists());
     // The README's Park row with recalibrated intrinsics (OpenCV 5.1):
     // base_from_camera t = (−0.0177, 1.2595, 0.2905) m, spread 0.20° /
     // 1.35 mm; the other methods 0.9–1.35 mm.
@@ -468,10 +470,10 @@ fn industrial_charuco_eye_to_hand_is_consistent_over_its_views() {
         result["views_used"], offset_mm
     );
     assert_eq!(result["views_used"], 9);
-    // The bar is 1 mm / 0.2°; with the robot noise measured from
-    // the data (5.8× the declared) it is met to 0.01 mm.
+    // The bar: 1 mm / 0.2° (lens refined with the hand-eye, the
+    // robot's noise measured from the data).
     assert!(
-        spread_mm <= 1.05 && spread_deg <= 0.2,
+        spread_mm <= 1.0 && spread_deg <= 0.2,
         "{spread_mm:.2} mm / {spread_deg:.3}°"
     );
     assert!(offset_mm < 8.0, "{offset_mm:.1} mm");
@@ -537,4 +539,50 @@ fn given_target_poses_replace_the_images() {
     let result = json(&dir.path().join("result.json"));
     assert_eq!(result["views_used"], 20);
     assert!(result["residual_px"]["rms"].is_null());
+}
+
+#[test]
+fn a_lens_one_percent_off_is_refined_with_the_hand_eye() {
+    let dir = tempfile::tempdir().unwrap();
+    render_hand_eye(dir.path(), 67, "eye-in-hand", &[]);
+    // The truth, then the camera's intrinsics file with fx and fy 1 % off.
+    let true_lens = rig::Intrinsics::load(&dir.path().join("cam.yaml")).unwrap();
+    let mut wrong = true_lens.clone();
+    wrong.camera_matrix[(0, 0)] *= 1.01;
+    wrong.camera_matrix[(1, 1)] *= 1.01;
+    wrong
+        .write_opencv_yaml(&dir.path().join("cam.yaml"))
+        .unwrap();
+    let output = calibrate(
+        dir.path(),
+        "eye-in-hand",
+        &dir.path().join("robot_poses.csv"),
+        &UNITS,
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let (_, fixed_mm, _) = errors(dir.path()).remove(0);
+    let mut refine = UNITS.to_vec();
+    refine.push("--refine-lens");
+    let output = calibrate(
+        dir.path(),
+        "eye-in-hand",
+        &dir.path().join("robot_poses.csv"),
+        &refine,
+    );
+    assert!(output.status.success(), "{}", stderr(&output));
+    let (_, t_mm, r_deg) = errors(dir.path()).remove(0);
+    let refined = rig::Intrinsics::load(&dir.path().join("result.intrinsics.yaml")).unwrap();
+    let (fx, _, _, _) = refined.focal_and_centre();
+    let (true_fx, _, _, _) = true_lens.focal_and_centre();
+    let focal_error = (fx - true_fx).abs() / true_fx;
+    eprintln!(
+        "lens 1 % off: hand-eye {fixed_mm:.2} mm with it fixed, {t_mm:.3} mm / {r_deg:.4}° refined; fx {fx:.2} vs true {true_fx:.2} ({:.4} %)",
+        100.0 * focal_error
+    );
+    assert!(
+        fixed_mm > 1.0,
+        "the wrong lens should cost millimetres: {fixed_mm:.3} mm"
+    );
+    assert!(t_mm <= 0.1 && r_deg <= 0.03, "{t_mm:.3} mm, {r_deg:.4}°");
+    assert!(focal_error < 5e-4, "fx {fx:.2} vs {true_fx:.2}");
 }

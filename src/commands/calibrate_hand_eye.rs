@@ -104,6 +104,12 @@ pub struct HandEyeArgs {
     pub robot_sigma_mm: f64,
     #[arg(long, default_value_t = 0.01)]
     pub robot_sigma_deg: f64,
+    /// Refine the lens jointly with the hand-eye transforms (images only),
+    /// its calibrated values as the prior (their σ from the intrinsics'
+    /// JSON report beside the YAML when there is one); writes
+    /// `<stem>.intrinsics.yaml`.
+    #[arg(long, conflicts_with = "target_poses")]
+    pub refine_lens: bool,
     /// How the target's markers are printed.
     #[arg(long, value_enum, default_value = "black-on-white")]
     pub polarity: super::calibrate_extrinsics::Polarity,
@@ -144,9 +150,15 @@ pub fn run(args: &HandEyeArgs) -> Result<HandEyeResult> {
         }
         (None, None) => bail!("--input (images) or --target-poses is required"),
     };
+    let lens_sigmas = match (&camera, args.refine_lens) {
+        (Some(camera), true) => Some(lens_sigmas(args, camera)?),
+        (None, true) => bail!("--refine-lens needs images (--input)"),
+        _ => None,
+    };
     let hand_eye_options = HandEyeOptions {
         robot_translation_sigma_m: args.robot_sigma_mm / 1e3,
         robot_rotation_sigma_rad: args.robot_sigma_deg.to_radians(),
+        lens_sigmas,
         ..HandEyeOptions::default()
     };
     let setup = HandEyeSetup::new(mounting, &args.camera, &args.target);
@@ -157,7 +169,79 @@ pub fn run(args: &HandEyeArgs) -> Result<HandEyeResult> {
         eprintln!("warning: {warning}");
     }
     write_outputs(&result, &args.out)?;
+    if let Some(lens) = &result.refined_camera {
+        write_lens(lens, args)?;
+    }
     Ok(result)
+}
+
+/// The intrinsics file the camera's lens came from.
+fn intrinsics_path(args: &HandEyeArgs) -> Result<PathBuf> {
+    match (&args.intrinsics, &args.rig) {
+        (Some(path), _) => Ok(path.clone()),
+        (None, Some(rig_path)) => {
+            let rig = rig::Rig::load(rig_path)?;
+            let camera = rig
+                .camera(&args.camera)
+                .with_context(|| format!("no camera {:?}: {}", args.camera, rig_path.display()))?;
+            Ok(camera.intrinsics_path.clone())
+        }
+        (None, None) => bail!("no intrinsics file"),
+    }
+}
+
+/// The lens prior's σ: the intrinsics report's standard deviations when
+/// `calibrate intrinsics` wrote one beside the YAML, else loose defaults
+/// (2 % of the focal and of the image, 0.1 on the radial terms).
+fn lens_sigmas(args: &HandEyeArgs, camera: &CameraModel) -> Result<[f64; 9]> {
+    const NAMES: [&str; 9] = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"];
+    let path = intrinsics_path(args)?;
+    let report = path.with_extension("json");
+    if let Ok(text) = std::fs::read_to_string(&report) {
+        let json: serde_json::Value = serde_json::from_str(&text)
+            .with_context(|| format!("cannot parse {}", report.display()))?;
+        let sigmas: Option<Vec<f64>> = NAMES
+            .iter()
+            .map(|name| json["std_deviations"][name].as_f64().filter(|s| *s > 0.0))
+            .collect();
+        if let Some(sigmas) = sigmas {
+            eprintln!("lens prior: the σ of {}", report.display());
+            return Ok(std::array::from_fn(|i| sigmas[i]));
+        }
+    }
+    let focal = 0.02 * camera.fx.max(camera.fy);
+    let centre = 0.02 * 2.0 * camera.cx.max(camera.cy);
+    eprintln!(
+        "lens prior: loose defaults (no intrinsics report {})",
+        report.display()
+    );
+    Ok([focal, focal, centre, centre, 0.1, 0.1, 0.005, 0.005, 0.1])
+}
+
+/// Writes the refined lens as OpenCV FileStorage YAML beside the result.
+fn write_lens(lens: &CameraModel, args: &HandEyeArgs) -> Result<()> {
+    let given = rig::Intrinsics::load(&intrinsics_path(args)?)?;
+    let intrinsics = rig::Intrinsics {
+        camera_matrix: nalgebra::Matrix3::new(
+            lens.fx, 0.0, lens.cx, 0.0, lens.fy, lens.cy, 0.0, 0.0, 1.0,
+        ),
+        distortion: lens.distortion()[..5].to_vec(),
+        ..given
+    };
+    let path = PathBuf::from(format!(
+        "{}.intrinsics.yaml",
+        args.out.with_extension("").display()
+    ));
+    intrinsics.write_opencv_yaml(&path)?;
+    eprintln!(
+        "refined lens: fx {:.2} fy {:.2} cx {:.2} cy {:.2}; wrote {}",
+        lens.fx,
+        lens.fy,
+        lens.cx,
+        lens.cy,
+        path.display()
+    );
+    Ok(())
 }
 
 fn read_poses(path: &Path, options: &RobotPoseOptions) -> Result<Vec<RobotPose>> {

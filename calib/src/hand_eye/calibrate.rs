@@ -12,7 +12,8 @@ use super::consistency::check_consistency;
 use super::error::HandEyeError;
 use super::observability::{check_observability, MIN_VIEWS};
 use super::refine::{
-    refine_rejecting_outliers, Observation, Problem, RefineSettings, RobustLoss, State, ViewModel,
+    camera_of_lens, lens_of, refine_rejecting_outliers, LensPrior, Observation, Problem,
+    RefineSettings, RobustLoss, State, ViewModel,
 };
 use super::result::{HandEyeResult, PixelResidual, RejectedView};
 use super::{HandEyeSetup, HandEyeView, TargetObservation, ViewFit};
@@ -52,6 +53,10 @@ pub struct HandEyeOptions {
     /// Solver of the per-view target poses of point observations (the
     /// closed forms need them).
     pub pose_solver: PoseSolverParams,
+    /// Refine the lens too, with these standard deviations of its calibrated
+    /// fx, fy, cx, cy (px), k1, k2, p1, p2, k3 as the prior; `None` keeps
+    /// the lens fixed.
+    pub lens_sigmas: Option<[f64; 9]>,
 }
 
 impl Default for HandEyeOptions {
@@ -64,6 +69,7 @@ impl Default for HandEyeOptions {
             outlier_factor: 3.0,
             min_views: MIN_VIEWS,
             pose_solver: PoseSolverParams::default(),
+            lens_sigmas: None,
         }
     }
 }
@@ -174,18 +180,30 @@ pub fn calibrate_hand_eye(
         .into());
     };
 
+    let has_points = prepared
+        .iter()
+        .any(|view| matches!(view.observation, Observation::Points(_)));
+    let lens = match (options.lens_sigmas, camera) {
+        (Some(sigmas), Some(camera)) if has_points => Some(LensPrior {
+            start: lens_of(camera),
+            sigmas,
+        }),
+        _ => None,
+    };
     let problem = Problem {
         mounting,
         camera,
         views: prepared,
         robot_whitening: options.robot_whitening(),
+        lens,
     };
     let views_before = problem.views.len();
-    let initial = State::new(
+    let mut initial = State::new(
         start.parent_from_camera,
         start.parent_from_target,
         problem.views.len(),
     );
+    initial.lens = lens.map(|prior| prior.start);
     let settings = RefineSettings {
         loss: options.loss,
         pixel_sigma_floor_px: options.pixel_sigma_floor_px,
@@ -225,14 +243,25 @@ pub fn calibrate_hand_eye(
     // The consistency figure of the data sets' READMEs: the target's pose in
     // its parent from each kept view (reported robot pose, its own target
     // pose) with the refined camera transform, about their mean.
+    // With a refined lens, each view's own target pose is solved again with it.
+    let refined_camera = refinement.state.lens.as_ref().map(camera_of_lens);
     let per_view_targets: Vec<Pose> = outcome
         .problem
         .views
         .iter()
         .map(|view| {
+            let camera_from_target = match (&refined_camera, &view.observation) {
+                (Some(camera), Observation::Points(points)) => {
+                    solve_pose(points, camera, &options.pose_solver)
+                        .map_or(view.camera_from_target, |estimate| {
+                            estimate.camera_from_target.pose
+                        })
+                }
+                _ => view.camera_from_target,
+            };
             mounting.hand(&view.base_from_flange)
                 * refinement.state.parent_from_camera
-                * view.camera_from_target
+                * camera_from_target
         })
         .collect();
     let target_spread = super::averaging::mean_and_spread(&per_view_targets)
@@ -256,6 +285,7 @@ pub fn calibrate_hand_eye(
         views_rejected: rejected,
         motion,
         target_spread,
+        refined_camera,
         warnings,
     })
 }

@@ -19,7 +19,9 @@ mod solver;
 use nalgebra::{DMatrix, SMatrix};
 
 use super::error::HandEyeError;
-pub(crate) use model::{Observation, Problem, State, ViewModel};
+pub(crate) use model::{
+    camera_of_lens, lens_of, LensPrior, Observation, Problem, State, ViewModel,
+};
 pub(crate) use outliers::refine_rejecting_outliers;
 pub use robust::RobustLoss;
 use solver::{combine, minimise, Noise};

@@ -52,6 +52,8 @@ pub struct HandEyeResult {
     /// Spread of the target's pose in its parent over the kept views, from
     /// each view's own target pose and the refined camera transform.
     pub target_spread: PoseSpread,
+    /// The lens, when it was refined with the hand-eye transforms.
+    pub refined_camera: Option<geometry::CameraModel>,
     pub warnings: Vec<String>,
 }
 

@@ -57,11 +57,55 @@ pub(crate) struct Problem<'a> {
     pub views: Vec<ViewModel>,
     /// `Σ_robot^(-1/2)`, the robot-pose prior's whitening.
     pub robot_whitening: Matrix6<f64>,
+    /// When the lens is refined too: its prior.
+    pub lens: Option<LensPrior>,
+}
+
+/// The lens as calibrated before, with the standard deviation of each of
+/// its parameters (fx, fy, cx, cy, k1, k2, p1, p2, k3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct LensPrior {
+    pub start: [f64; LENS_PARAMETERS],
+    pub sigmas: [f64; LENS_PARAMETERS],
+}
+
+/// Lens parameters refined: fx, fy, cx, cy, k1, k2, p1, p2, k3.
+pub(crate) const LENS_PARAMETERS: usize = 9;
+
+/// The lens parameters of a camera model.
+pub(crate) fn lens_of(camera: &CameraModel) -> [f64; LENS_PARAMETERS] {
+    let d = camera.distortion();
+    [
+        camera.fx, camera.fy, camera.cx, camera.cy, d[0], d[1], d[2], d[3], d[4],
+    ]
+}
+
+/// The camera model of lens parameters.
+pub(crate) fn camera_of_lens(lens: &[f64; LENS_PARAMETERS]) -> CameraModel {
+    CameraModel::new(lens[0], lens[1], lens[2], lens[3], &lens[4..])
 }
 
 impl Problem<'_> {
     pub fn parameter_count(&self) -> usize {
         12 + 6 * self.views.len()
+            + if self.lens.is_some() {
+                LENS_PARAMETERS
+            } else {
+                0
+            }
+    }
+
+    /// The first column of the lens parameters.
+    fn lens_column(&self) -> usize {
+        12 + 6 * self.views.len()
+    }
+
+    /// The camera the state projects with.
+    fn camera(&self, state: &State) -> Option<CameraModel> {
+        match &state.lens {
+            Some(lens) => Some(camera_of_lens(lens)),
+            None => self.camera.copied(),
+        }
     }
 }
 
@@ -71,6 +115,8 @@ pub(crate) struct State {
     pub parent_from_camera: Pose,
     pub parent_from_target: Pose,
     pub robot_corrections: Vec<Tangent6>,
+    /// The lens, when it is refined.
+    pub lens: Option<[f64; LENS_PARAMETERS]>,
 }
 
 impl State {
@@ -80,6 +126,7 @@ impl State {
             parent_from_camera,
             parent_from_target,
             robot_corrections: vec![Tangent6::zeros(); views],
+            lens: None,
         }
     }
 
@@ -95,6 +142,10 @@ impl State {
                 .enumerate()
                 .map(|(view, correction)| correction + block(view_column(view)))
                 .collect(),
+            lens: self.lens.map(|lens| {
+                let start = view_column(self.robot_corrections.len());
+                std::array::from_fn(|i| lens[i] + step[start + i])
+            }),
         }
     }
 
@@ -162,6 +213,61 @@ impl NormalEquations {
     }
 }
 
+impl NormalEquations {
+    /// [`NormalEquations::add`] for a pixel residual that also depends on
+    /// the lens (a 2 × 9 block at `lens.0`).
+    fn add_with_lens(
+        &mut self,
+        blocks: &[(usize, SMatrix<f64, 2, 6>)],
+        lens: (usize, &SMatrix<f64, 2, LENS_PARAMETERS>),
+        residual: &SVector<f64, 2>,
+        weight: f64,
+    ) {
+        self.add(blocks, residual, weight);
+        let (lens_column, d_lens) = lens;
+        let mut gradient = self.gradient.rows_mut(lens_column, LENS_PARAMETERS);
+        gradient += d_lens.transpose() * residual * weight;
+        let lens_block = d_lens.transpose() * d_lens * weight;
+        let mut target = self.information.view_mut(
+            (lens_column, lens_column),
+            (LENS_PARAMETERS, LENS_PARAMETERS),
+        );
+        target += lens_block;
+        for (column, block) in blocks {
+            let cross = d_lens.transpose() * block * weight;
+            let mut upper = self
+                .information
+                .view_mut((lens_column, *column), (LENS_PARAMETERS, 6));
+            upper += cross;
+            let mut lower = self
+                .information
+                .view_mut((*column, lens_column), (6, LENS_PARAMETERS));
+            lower += cross.transpose();
+        }
+    }
+}
+
+/// How a point's pixel moves with the lens parameters (central differences:
+/// the distortion's derivatives are tedious and this runs on few points).
+fn lens_jacobian(
+    lens: &[f64; LENS_PARAMETERS],
+    in_camera: &Point3<f64>,
+) -> Option<SMatrix<f64, 2, LENS_PARAMETERS>> {
+    const RELATIVE_STEP: f64 = 1e-6;
+    let mut jacobian = SMatrix::<f64, 2, LENS_PARAMETERS>::zeros();
+    for i in 0..LENS_PARAMETERS {
+        let step = RELATIVE_STEP * lens[i].abs().max(1e-3);
+        let mut plus = *lens;
+        plus[i] += step;
+        let mut minus = *lens;
+        minus[i] -= step;
+        let forward = camera_of_lens(&plus).project(in_camera)?;
+        let backward = camera_of_lens(&minus).project(in_camera)?;
+        jacobian.set_column(i, &((forward - backward) / (2.0 * step)));
+    }
+    Some(jacobian)
+}
+
 /// The normal equations of the three residual groups, kept apart so that
 /// each can be scaled by its own noise level.
 #[derive(Debug, Clone)]
@@ -169,6 +275,8 @@ pub(super) struct Linearisation {
     pub pixels: NormalEquations,
     pub poses: NormalEquations,
     pub priors: NormalEquations,
+    /// The lens prior (empty unless the lens is refined).
+    pub lens: NormalEquations,
 }
 
 /// The robot pose after correction, and `A = camera_parent_from_target_parent`
@@ -221,7 +329,7 @@ pub(super) fn view_residuals(
     };
     match &model.observation {
         Observation::Points(points) => {
-            let camera = problem.camera?;
+            let camera = problem.camera(state)?;
             for point in points {
                 let pixel = camera.project(&(camera_from_target * point.point_in_target))?;
                 residuals.pixels.push(pixel - point.pixel);
@@ -251,7 +359,9 @@ pub(super) fn linearise(
         pixels: NormalEquations::new(parameters),
         poses: NormalEquations::new(parameters),
         priors: NormalEquations::new(parameters),
+        lens: NormalEquations::new(parameters),
     };
+    let lens_column = problem.lens_column();
     let x = &state.parent_from_camera;
     let y = &state.parent_from_target;
     let x_rotation_t = x.rotation.to_rotation_matrix().into_inner().transpose();
@@ -261,7 +371,7 @@ pub(super) fn linearise(
         let column = view_column(view);
         match &model.observation {
             Observation::Points(points) => {
-                let camera = problem.camera?;
+                let camera = problem.camera(state)?;
                 let a_rotation = a.rotation.to_rotation_matrix().into_inner();
                 for (point, weight) in points.iter().zip(&weights[view]) {
                     let rotated_in_target_parent = y.rotation * point.point_in_target.coords;
@@ -288,9 +398,19 @@ pub(super) fn linearise(
                         (TARGET_COLUMN, projection * d_target),
                         (column, projection * d_robot),
                     ];
-                    linearisation
-                        .pixels
-                        .add(&blocks, &(pixel - point.pixel), *weight);
+                    let residual = pixel - point.pixel;
+                    match &state.lens {
+                        None => linearisation.pixels.add(&blocks, &residual, *weight),
+                        Some(lens) => {
+                            let d_lens = lens_jacobian(lens, &in_camera)?;
+                            linearisation.pixels.add_with_lens(
+                                &blocks,
+                                (lens_column, &d_lens),
+                                &residual,
+                                *weight,
+                            );
+                        }
+                    }
                 }
             }
             Observation::Pose {
@@ -323,6 +443,18 @@ pub(super) fn linearise(
             &(problem.robot_whitening * correction),
             1.0,
         );
+    }
+    if let (Some(prior), Some(lens)) = (&problem.lens, &state.lens) {
+        for (i, ((value, start), sigma)) in
+            lens.iter().zip(&prior.start).zip(&prior.sigmas).enumerate()
+        {
+            let whitening = 1.0 / sigma;
+            let residual = whitening * (value - start);
+            let at = lens_column + i;
+            linearisation.lens.cost += residual * residual;
+            linearisation.lens.gradient[at] += whitening * residual;
+            linearisation.lens.information[(at, at)] += whitening * whitening;
+        }
     }
     Some(linearisation)
 }
@@ -400,12 +532,14 @@ mod tests {
                 Tangent6::new(1e-3, -2e-3, 5e-4, 2e-3, -1e-3, 3e-3),
                 Tangent6::new(-1e-3, 1e-3, 2e-3, -3e-3, 2e-3, 1e-3),
             ],
+            lens: None,
         };
         let problem = Problem {
             mounting,
             camera: Some(camera),
             views,
             robot_whitening: Matrix6::from_diagonal(&Tangent6::new(1e4, 1e4, 1e4, 5e3, 5e3, 5e3)),
+            lens: None,
         };
         (problem, state)
     }
@@ -423,14 +557,34 @@ mod tests {
             }
             values.extend_from_slice(residuals.whitened_correction.as_slice());
         }
+        if let (Some(prior), Some(lens)) = (&problem.lens, &state.lens) {
+            values
+                .extend((0..LENS_PARAMETERS).map(|i| (lens[i] - prior.start[i]) / prior.sigmas[i]));
+        }
         DVector::from_vec(values)
     }
 
     #[test]
     fn gradient_and_information_match_finite_differences() {
         let camera = CameraModel::new(1400.0, 1390.0, 960.0, 540.0, &[-0.1, 0.03, 1e-4, -2e-4]);
-        for mounting in [Mounting::EyeInHand, Mounting::EyeToHand] {
-            let (problem, state) = problem(mounting, &camera);
+        for (mounting, refine_lens) in [
+            (Mounting::EyeInHand, false),
+            (Mounting::EyeToHand, false),
+            (Mounting::EyeInHand, true),
+            (Mounting::EyeToHand, true),
+        ] {
+            let (mut problem, mut state) = problem(mounting, &camera);
+            if refine_lens {
+                let start = lens_of(&camera);
+                problem.lens = Some(LensPrior {
+                    start,
+                    sigmas: [10.0, 10.0, 5.0, 5.0, 0.05, 0.05, 1e-3, 1e-3, 0.05],
+                });
+                let mut lens = start;
+                lens[0] += 3.0;
+                lens[4] += 0.01;
+                state.lens = Some(lens);
+            }
             let parameters = problem.parameter_count();
             let residual = stacked(&problem, &state);
             let step = 1e-7;
@@ -446,10 +600,12 @@ mod tests {
             let linearisation = linearise(&problem, &state, &weights).expect("in domain");
             let information = &linearisation.pixels.information
                 + &linearisation.poses.information
-                + &linearisation.priors.information;
+                + &linearisation.priors.information
+                + &linearisation.lens.information;
             let gradient = &linearisation.pixels.gradient
                 + &linearisation.poses.gradient
-                + &linearisation.priors.gradient;
+                + &linearisation.priors.gradient
+                + &linearisation.lens.gradient;
             let numeric_information = jacobian.transpose() * &jacobian;
             let numeric_gradient = jacobian.transpose() * &residual;
             let scale = numeric_information.amax();

@@ -39,13 +39,16 @@ pub(super) fn combine(
     let robot = 1.0 / noise.robot_scale.powi(2);
     let information = &linearisation.pixels.information * pixel
         + &linearisation.poses.information * pose
-        + &linearisation.priors.information * robot;
+        + &linearisation.priors.information * robot
+        + &linearisation.lens.information;
     let gradient = &linearisation.pixels.gradient * pixel
         + &linearisation.poses.gradient * pose
-        + &linearisation.priors.gradient * robot;
+        + &linearisation.priors.gradient * robot
+        + &linearisation.lens.gradient;
     let cost = linearisation.pixels.cost * pixel
         + linearisation.poses.cost * pose
-        + linearisation.priors.cost * robot;
+        + linearisation.priors.cost * robot
+        + linearisation.lens.cost;
     (information, gradient, cost)
 }
 
@@ -67,6 +70,11 @@ pub(super) fn cost(problem: &Problem, state: &State, weights: &[Vec<f64>], noise
             total += pose.norm_squared() / noise.pose_scale.powi(2);
         }
         total += residuals.whitened_correction.norm_squared() / noise.robot_scale.powi(2);
+    }
+    if let (Some(prior), Some(lens)) = (&problem.lens, &state.lens) {
+        total += (0..lens.len())
+            .map(|i| ((lens[i] - prior.start[i]) / prior.sigmas[i]).powi(2))
+            .sum::<f64>();
     }
     total
 }

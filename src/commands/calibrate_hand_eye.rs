@@ -459,6 +459,12 @@ fn write_outputs(result: &HandEyeResult, out: &Path) -> Result<()> {
             })
         })
         .collect();
+    if let Some(lens) = &result.refined_camera {
+        json["refined_lens"] = serde_json::json!({
+            "fx": lens.fx, "fy": lens.fy, "cx": lens.cx, "cy": lens.cy,
+            "distortion": &lens.distortion()[..5],
+        });
+    }
     std::fs::write(out, serde_json::to_string_pretty(&json)?)
         .with_context(|| format!("cannot write {}", out.display()))?;
     let yaml_path = out.with_extension("yaml");

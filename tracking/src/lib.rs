@@ -11,9 +11,11 @@
 mod annotate;
 mod band;
 mod camera_relations;
+mod filter;
 mod tracker;
 
 pub use annotate::{annotate_band, annotate_image};
 pub use band::{TARGET_HAUSDORFF_MM, TOUCH_TOLERANCE_M};
 pub use camera_relations::CameraRelations;
+pub use filter::{FilterOutput, FilterParams, MotionModel, PoseFilter, GATE_CHI2_6};
 pub use tracker::{CameraView, FrameWarning, RigTracker, TrackedFrame, TrackerError};

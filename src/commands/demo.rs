@@ -52,6 +52,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         gripper_tips: None,
         gripper_tips_tolerance: 0.02,
         extrinsics: None,
+        filter: None,
+        filter_timeout: 0.5,
     };
     super::track::run(&track)?;
     println!("poses of frame 0 (table frame; translation m, rotation xyzw, 1σ mm / deg):");

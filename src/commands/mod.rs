@@ -6,6 +6,7 @@ pub mod calibrate_extrinsics;
 pub mod calibrate_hand_eye;
 mod csv_fields;
 pub mod demo;
+pub mod filtering;
 pub mod print;
 pub mod register;
 pub mod render;

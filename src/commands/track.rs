@@ -46,6 +46,13 @@ pub struct TrackArgs {
     /// them from the first frame on.
     #[arg(long)]
     pub extrinsics: Option<PathBuf>,
+    /// Filter every target's pose over time (SE(3) Kalman filter); only
+    /// measured frames carry a pose.
+    #[arg(long, value_enum)]
+    pub filter: Option<super::filtering::FilterChoice>,
+    /// With --filter: a target not measured for this long is lost, s.
+    #[arg(long, default_value_t = 0.5)]
+    pub filter_timeout: f64,
 }
 
 /// What a run did, for the caller's summary.
@@ -105,6 +112,9 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
                 .with_context(|| format!("cannot create {}", folder.join(camera).display()))?;
         }
     }
+    let mut filters = args.filter.map(|choice| {
+        super::filtering::TargetFilters::new(tracker.rig(), choice, args.filter_timeout)
+    });
     let bar = frame_bar(inputs.len_hint());
     let mut summary = TrackSummary::default();
     for set in inputs.by_ref() {
@@ -153,9 +163,15 @@ pub fn run(args: &TrackArgs) -> Result<TrackSummary> {
             },
             None => &[],
         };
-        let tracked = tracker.track_with_gripper_tips(set.index, set.stamp_secs, &borrowed, tips);
+        let mut tracked =
+            tracker.track_with_gripper_tips(set.index, set.stamp_secs, &borrowed, tips);
         for warning in &tracked.warnings {
             bar.suspend(|| eprintln!("warning: frame {}: {warning}", set.index));
+        }
+        if let Some(filters) = &mut filters {
+            for warning in filters.apply(&mut tracked.record) {
+                bar.suspend(|| eprintln!("warning: frame {}: {warning}", set.index));
+            }
         }
         serde_json::to_writer(&mut writer, &tracked.record)?;
         writeln!(writer)?;

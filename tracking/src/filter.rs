@@ -43,6 +43,23 @@ pub struct FilterParams {
     pub timeout_secs: f64,
 }
 
+impl FilterParams {
+    /// The defaults of `model` (the driving noise has the model's units).
+    pub fn for_model(model: MotionModel) -> FilterParams {
+        match model {
+            MotionModel::ConstantVelocity => FilterParams::default(),
+            // A resting target: about 0.06 mm and 0.02° of drift per 30 Hz
+            // frame; anything faster is a manoeuvre.
+            MotionModel::ConstantPose => FilterParams {
+                model,
+                translation_noise: 1e-7,
+                rotation_noise: 1e-7,
+                ..FilterParams::default()
+            },
+        }
+    }
+}
+
 impl Default for FilterParams {
     /// Constant velocity, quiet (a base at rest or gliding: about 2 cm/s²
     /// and 3°/s² of unexplained acceleration over a 30 Hz frame); starts and

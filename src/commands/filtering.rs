@@ -74,14 +74,14 @@ impl TargetFilters {
                         "{name}: measured pose refused by the filter (beyond χ²₆ 99.9 % of the prediction)"
                     ));
                 }
-                (FilterOutput::Lost, _) => {
-                    if !self.lost_reported.get(name).copied().unwrap_or(true) {
-                        warnings.push(format!(
-                            "{name}: lost (not measured for {} s)",
-                            self.params.timeout_secs
-                        ));
-                        self.lost_reported.insert(name.clone(), true);
-                    }
+                (FilterOutput::Lost, _)
+                    if !self.lost_reported.get(name).copied().unwrap_or(true) =>
+                {
+                    warnings.push(format!(
+                        "{name}: lost (not measured for {} s)",
+                        self.params.timeout_secs
+                    ));
+                    self.lost_reported.insert(name.clone(), true);
                 }
                 _ => {}
             }

@@ -71,3 +71,92 @@ fn filtered_poses_at_rest_jitter_less_than_the_raw_ones() {
         assert!((1.0..=12.0).contains(&nees), "NEES {nees:.2}");
     }
 }
+
+/// x of robot_right per frame in a JSON Lines file (poses or truth).
+fn robot_right_x(path: &std::path::Path) -> std::collections::BTreeMap<u64, f64> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter_map(|line| {
+            let record: serde_json::Value = serde_json::from_str(line).ok()?;
+            let pose = record["poses"]
+                .as_array()?
+                .iter()
+                .find(|p| p["child"] == "robot_right")?;
+            Some((record["frame"].as_u64()?, pose["translation"][0].as_f64()?))
+        })
+        .collect()
+}
+
+#[test]
+fn a_rendered_slide_is_followed_without_lag_and_settles() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = render(&dir.path().join("scene"), 75, 90, &["--slide"]);
+    let raw = dir.path().join("raw.jsonl");
+    let filtered = dir.path().join("filtered.jsonl");
+    track(&scene, &raw, None);
+    track(&scene, &filtered, Some("constant-velocity"));
+    let truth = robot_right_x(&scene.join("truth.jsonl"));
+    let start_x = truth[&0];
+    // The slide: 10 cm in 0.8 s after 1 s at rest, half-cosine profile.
+    let slid = |t: f64| {
+        let s = ((t - 1.0) / 0.8).clamp(0.0, 1.0);
+        0.05 * (1.0 - (std::f64::consts::PI * s).cos())
+    };
+    let mut jitters = Vec::new();
+    for (name, path) in [("raw", &raw), ("filtered", &filtered)] {
+        let x = robot_right_x(path);
+        assert_eq!(x.len(), 75, "{name}: robot_right in every frame");
+        let moving: Vec<(f64, f64)> = x
+            .iter()
+            .map(|(frame, x)| (*frame as f64 / 30.0, *x))
+            .filter(|(t, _)| *t > 1.0 && *t < 1.8)
+            .collect();
+        let lag_ms = (0..300)
+            .min_by(|a, b| {
+                let cost = |ms: &i32| {
+                    moving
+                        .iter()
+                        .map(|(t, x)| (x - start_x - slid(t - f64::from(*ms) / 1e3)).powi(2))
+                        .sum::<f64>()
+                };
+                cost(a).total_cmp(&cost(b))
+            })
+            .unwrap();
+        let rms_mm = 1e3
+            * (moving
+                .iter()
+                .map(|(t, x)| (x - start_x - slid(*t)).powi(2))
+                .sum::<f64>()
+                / moving.len() as f64)
+                .sqrt();
+        let settled_ms = x
+            .keys()
+            .filter(|frame| **frame as f64 / 30.0 >= 1.8)
+            .find(|frame| {
+                x.range(**frame..)
+                    .all(|(later, value)| (value - truth[later]).abs() < 2e-3)
+            })
+            .map(|frame| 1e3 * (*frame as f64 / 30.0 - 1.8))
+            .unwrap();
+        let rest: Vec<f64> = x
+            .iter()
+            .filter(|(frame, _)| **frame as f64 / 30.0 > 2.0)
+            .map(|(frame, value)| value - truth[frame])
+            .collect();
+        let mean = rest.iter().sum::<f64>() / rest.len() as f64;
+        let jitter_mm =
+            1e3 * (rest.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / rest.len() as f64).sqrt();
+        eprintln!(
+            "{name}: lag {lag_ms} ms, RMS while moving {rms_mm:.3} mm, within 2 mm {settled_ms:.0} ms after the stop, jitter at rest {jitter_mm:.4} mm"
+        );
+        assert!(
+            lag_ms <= 40 && rms_mm <= 1.5 && settled_ms <= 200.0,
+            "{name}"
+        );
+        jitters.push(jitter_mm);
+    }
+    // At rest this close the raw poses jitter by ~0.01 mm; the filter must
+    // not add any (it removes a third on the farther targets, see above).
+    assert!(jitters[1] <= 1.05 * jitters[0], "{jitters:?}");
+}

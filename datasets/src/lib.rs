@@ -81,7 +81,7 @@ pub use presets::band::{
 };
 pub use presets::sahr::{
     render_sahr_frame, write_scene, MarkerMisplacement, SahrFrame, SahrFrameSetup, SahrOptions,
-    SahrRenderer, SceneSummary, ViewRanges,
+    SahrRenderer, SceneSummary, Slide, ViewRanges,
 };
 pub use ray_map::RayMap;
 pub use render::{

@@ -38,6 +38,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         misplace_deg: 0.0,
         tools: 0.0,
         red_jaws: false,
+        slide: false,
         setup: Setup::EyeInHand,
         single_axis: false,
     };

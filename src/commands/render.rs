@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use datasets::{MarkerMisplacement, SahrOptions};
+use datasets::{MarkerMisplacement, SahrOptions, Slide};
 use rig::CharucoLayout;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -73,6 +73,10 @@ pub struct RenderArgs {
     /// With --misplace-mm: largest in-plane turn, degrees.
     #[arg(long, default_value_t = 3.0)]
     pub misplace_deg: f64,
+    /// Sahr preset: robot_right slides 10 cm along the table's x axis in
+    /// 0.8 s after 1 s at rest (frames at 30 Hz; the camera is static).
+    #[arg(long)]
+    pub slide: bool,
     /// Band preset: probability per frame that a tool hides part of the band
     /// (half of it that a second one does too).
     #[arg(long, default_value_t = 0.3)]
@@ -102,9 +106,10 @@ impl RenderArgs {
                 Layout::Legacy => CharucoLayout::Legacy,
                 Layout::Opencv => CharucoLayout::OpenCv,
             },
-            static_camera: self.static_camera,
+            static_camera: self.static_camera || self.slide,
             occlude_one_marker: self.occlude,
             absent_probability: self.absent,
+            slide: self.slide.then(Slide::ten_centimetres),
             misplaced_markers: self.misplace_mm.map(|mm| MarkerMisplacement {
                 max_shift_m: mm / 1e3,
                 max_yaw_deg: self.misplace_deg,

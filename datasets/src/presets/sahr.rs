@@ -144,6 +144,39 @@ pub struct SahrOptions {
     /// surveyed-square frame: the nominal square fitted to the real marker
     /// centres (Kabsch).
     pub misplaced_markers: Option<MarkerMisplacement>,
+    /// `robot_right` slides along the table's x axis during the sequence
+    /// (for temporal filters: lag, settling, jitter at rest).
+    pub slide: Option<Slide>,
+}
+
+/// A slide of `robot_right`: at rest, then `distance_m` along the table's
+/// x axis over `duration_secs` with a smooth (half-cosine) profile, then at
+/// rest again; frame `f` is at time `f / fps`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slide {
+    pub distance_m: f64,
+    pub start_secs: f64,
+    pub duration_secs: f64,
+    pub fps: f64,
+}
+
+impl Slide {
+    /// The slide: 10 cm in 0.8 s, starting after 1 s, at 30 Hz.
+    pub fn ten_centimetres() -> Slide {
+        Slide {
+            distance_m: 0.1,
+            start_secs: 1.0,
+            duration_secs: 0.8,
+            fps: 30.0,
+        }
+    }
+
+    /// How far the base has slid at frame `frame`, metres.
+    pub fn offset_m(&self, frame: u64) -> f64 {
+        let t = frame as f64 / self.fps;
+        let s = ((t - self.start_secs) / self.duration_secs).clamp(0.0, 1.0);
+        0.5 * self.distance_m * (1.0 - (PI * s).cos())
+    }
 }
 
 /// How far hand-stuck markers stray from the nominal square.
@@ -177,6 +210,7 @@ impl Default for SahrOptions {
             psf_sigma_px: None,
             sensor_noise: true,
             misplaced_markers: None,
+            slide: None,
         }
     }
 }
@@ -627,9 +661,13 @@ impl SahrRenderer {
             } else {
                 UnitQuaternion::identity()
             };
+            let slid = match (&options.slide, square.name) {
+                (Some(slide), "robot_right") => slide.offset_m(frame),
+                _ => 0.0,
+            };
             let table_from_square = Pose::from_parts(
                 Translation3::new(
-                    square.nominal_centre[0] + dx,
+                    square.nominal_centre[0] + dx + slid,
                     square.nominal_centre[1] + dy,
                     z,
                 ),

@@ -1,8 +1,9 @@
 //! First-order propagation of pose covariance through composition and inversion.
 
-use nalgebra::{Matrix3, Matrix6};
+use nalgebra::Matrix3;
 
-use crate::{pose::skew, pose_error, Covariance6, GeometryError, Pose};
+use crate::lie::{compose_jacobians, inverse_jacobian};
+use crate::{pose_error, Covariance6, GeometryError, Pose};
 
 /// A pose `parent_from_child` and the covariance of its error in the crate's
 /// convention (see the crate documentation).
@@ -31,22 +32,7 @@ impl PoseWithCovariance {
     /// `self` and `δ_b` that of `mid_from_child`, to first order
     /// `δθ = α + R_a β` and `δt = a + R_a b − [R_a t_b]× α`.
     pub fn compose(&self, mid_from_child: &PoseWithCovariance) -> PoseWithCovariance {
-        let rotation_a = self.pose.rotation.to_rotation_matrix().into_inner();
-        let rotated_b_translation = rotation_a * mid_from_child.pose.translation.vector;
-
-        let mut jacobian_a = Matrix6::identity();
-        jacobian_a
-            .fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-skew(&rotated_b_translation)));
-
-        let mut jacobian_b = Matrix6::zeros();
-        jacobian_b
-            .fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&rotation_a);
-        jacobian_b
-            .fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&rotation_a);
-
+        let (jacobian_a, jacobian_b) = compose_jacobians(&self.pose, &mid_from_child.pose);
         let covariance = jacobian_a * self.covariance * jacobian_a.transpose()
             + jacobian_b * mid_from_child.covariance * jacobian_b.transpose();
         PoseWithCovariance::new(self.pose * mid_from_child.pose, symmetrised(&covariance))
@@ -56,23 +42,7 @@ impl PoseWithCovariance {
     ///
     /// To first order `δθ' = −Rᵀ α` and `δt' = −Rᵀ a − Rᵀ [t]× α`.
     pub fn inverse(&self) -> PoseWithCovariance {
-        let rotation_transposed = self
-            .pose
-            .rotation
-            .to_rotation_matrix()
-            .into_inner()
-            .transpose();
-        let translation = self.pose.translation.vector;
-        let mut jacobian = Matrix6::zeros();
-        jacobian
-            .fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(-rotation_transposed));
-        jacobian
-            .fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-rotation_transposed * skew(&translation)));
-        jacobian
-            .fixed_view_mut::<3, 3>(3, 3)
-            .copy_from(&(-rotation_transposed));
+        let jacobian = inverse_jacobian(&self.pose);
         let covariance = jacobian * self.covariance * jacobian.transpose();
         PoseWithCovariance::new(self.pose.inverse(), symmetrised(&covariance))
     }

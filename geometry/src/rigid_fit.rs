@@ -6,21 +6,21 @@ use nalgebra::{DMatrix, Matrix3, Point3, Rotation3, SMatrix, Translation3, UnitQ
 
 use crate::{point_jacobian, Covariance6, Pose};
 
+/// The mean of `points` (at least one).
+fn centroid(points: &[Point3<f64>]) -> nalgebra::Vector3<f64> {
+    points
+        .iter()
+        .fold(nalgebra::Vector3::zeros(), |sum, point| sum + point.coords)
+        / points.len() as f64
+}
+
 /// `to_from_from` minimising Σ |T · from_k − to_k|², or `None` with fewer
 /// than three points or collinear ones.
 pub fn rigid_fit(from: &[Point3<f64>], to: &[Point3<f64>]) -> Option<Pose> {
     if from.len() != to.len() || from.len() < 3 {
         return None;
     }
-    let count = from.len() as f64;
-    let centroid_from = from
-        .iter()
-        .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
-        / count;
-    let centroid_to = to
-        .iter()
-        .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
-        / count;
+    let (centroid_from, centroid_to) = (centroid(from), centroid(to));
     let mut covariance = Matrix3::zeros();
     for (a, b) in from.iter().zip(to) {
         covariance += (b.coords - centroid_to) * (a.coords - centroid_from).transpose();
@@ -55,15 +55,7 @@ pub fn similarity_scale(
     if from.len() != to.len() || from.len() < 3 {
         return None;
     }
-    let count = from.len() as f64;
-    let centroid_from = from
-        .iter()
-        .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
-        / count;
-    let centroid_to = to
-        .iter()
-        .fold(nalgebra::Vector3::zeros(), |s, p| s + p.coords)
-        / count;
+    let (centroid_from, centroid_to) = (centroid(from), centroid(to));
     let (mut correlation, mut spread) = (0.0, 0.0);
     for (a, b) in from.iter().zip(to) {
         let rotated = to_from_from.rotation * (a.coords - centroid_from);

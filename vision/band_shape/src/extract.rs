@@ -66,7 +66,19 @@ pub fn extract_band(
     band: &BandSpec,
     hidden: &[HiddenDisc],
 ) -> Result<BandOutcome, BandError> {
-    let mut mask = colour_mask(image, band)?;
+    let mask = colour_mask(image, band)?;
+    extract_from_mask(&mask, camera, board_from_camera, band, hidden)
+}
+
+/// [`extract_band`] from the image's band-colour mask ([`colour_mask`]).
+pub(crate) fn extract_from_mask(
+    colour: &Mat,
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    band: &BandSpec,
+    hidden: &[HiddenDisc],
+) -> Result<BandOutcome, BandError> {
+    let mut mask = colour.try_clone().map_err(opencv("clone"))?;
     blank_hidden(&mut mask, camera, board_from_camera, band.height_m, hidden)?;
     let found = ring_in_mask(&mask, camera, board_from_camera, band)?;
     if matches!(found, BandOutcome::Tracked(_)) {

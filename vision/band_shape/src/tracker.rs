@@ -11,7 +11,7 @@ use opencv::prelude::*;
 use rig::BandSpec;
 
 use crate::extract::{
-    colour_mask, extract_band, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
+    colour_mask, extract_from_mask, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
 };
 use crate::hidden::HiddenDisc;
 use crate::taut_bridge::{taut_bridge, Obstacle};
@@ -52,10 +52,12 @@ impl BandTracker {
         band: &BandSpec,
         hidden: &[HiddenDisc],
     ) -> Result<BandOutcome, BandError> {
+        // One colour mask a frame, for following and finding alike.
+        let mask = &colour_mask(image, band)?;
         let outcome = match &self.prior {
             Some(prior) => match follow(
                 prior,
-                image,
+                mask,
                 camera,
                 board_from_camera,
                 band,
@@ -64,12 +66,12 @@ impl BandTracker {
             )? {
                 tracked @ BandOutcome::Tracked(_) => tracked,
                 // The band may have jumped: look for the whole ring.
-                lost => match self.find(image, camera, board_from_camera, band, hidden)? {
+                lost => match self.find(mask, camera, board_from_camera, band, hidden)? {
                     tracked @ BandOutcome::Tracked(_) => tracked,
                     BandOutcome::Lost { .. } => lost,
                 },
             },
-            None => self.find(image, camera, board_from_camera, band, hidden)?,
+            None => self.find(mask, camera, board_from_camera, band, hidden)?,
         };
         self.prior = match &outcome {
             BandOutcome::Tracked(estimate) => Some(estimate.centreline.clone()),
@@ -85,13 +87,13 @@ impl BandTracker {
     /// the visible stretches and gives the hidden ones their uncertainty.
     fn find(
         &self,
-        image: &Mat,
+        mask: &Mat,
         camera: &CameraModel,
         board_from_camera: &Pose,
         band: &BandSpec,
         hidden: &[HiddenDisc],
     ) -> Result<BandOutcome, BandError> {
-        let mut found = match extract_band(image, camera, board_from_camera, band, hidden)? {
+        let mut found = match extract_from_mask(mask, camera, board_from_camera, band, hidden)? {
             BandOutcome::Tracked(found) => found,
             lost => return Ok(lost),
         };
@@ -100,7 +102,7 @@ impl BandTracker {
         for _ in 0..FIND_FOLLOW_ROUNDS {
             match follow(
                 &found.centreline,
-                image,
+                mask,
                 camera,
                 board_from_camera,
                 band,
@@ -115,16 +117,17 @@ impl BandTracker {
     }
 }
 
+/// The band's edges looked for across `prior`'s nodes in `mask`, the
+/// image's band-colour mask.
 fn follow(
     prior: &ClosedLoop,
-    image: &Mat,
+    mask: &Mat,
     camera: &CameraModel,
     board_from_camera: &Pose,
     band: &BandSpec,
     hidden: &[HiddenDisc],
     search_radius_m: f64,
 ) -> Result<BandOutcome, BandError> {
-    let mask = colour_mask(image, band)?;
     let pixels = mask.data_bytes().map_err(opencv("mask data"))?;
     let (width, height) = (mask.cols(), mask.rows());
     let camera_from_board = board_from_camera.inverse();

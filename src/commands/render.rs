@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
 use datasets::presets::sahr::HandMotion;
-use datasets::{MarkerMisplacement, SahrOptions, Slide};
+use datasets::{MarkerMisplacement, SahrOptions, Slide, ViewRanges};
 
 /// The frame rate of moving sahr scenes (`--slide`, `--hand-motion`).
 const RENDER_FPS: f64 = 30.0;
@@ -58,6 +58,20 @@ pub struct RenderArgs {
     /// A random realistic lens distortion.
     #[arg(long)]
     pub distortion: bool,
+    /// Sahr preset: the frames as a WIDTHxHEIGHT camera of the same lens sees
+    /// them, e.g. 1280x720 or 960x540: rendered at 1920×1080, then
+    /// area-downscaled, with front.yaml scaled about the pixel centres.
+    #[arg(long, value_name = "WIDTHxHEIGHT", value_parser = parse_resolution)]
+    pub resolution: Option<(u32, u32)>,
+    /// Sahr preset: range of the camera's distance to the table board,
+    /// metres, MIN:MAX (default 0.9:1.8; the benchmark's front camera sits
+    /// at 1.6:1.8).
+    #[arg(long, value_name = "MIN:MAX", value_parser = parse_range)]
+    pub distance: Option<(f64, f64)>,
+    /// Sahr preset: range of the camera's elevation above the table plane,
+    /// degrees, MIN:MAX (default 35:75; lower is more oblique).
+    #[arg(long, value_name = "MIN:MAX", value_parser = parse_range)]
+    pub elevation: Option<(f64, f64)>,
     /// ChArUco layout of the table board.
     #[arg(long, value_enum, default_value = "legacy")]
     pub layout: Layout,
@@ -128,6 +142,7 @@ impl RenderArgs {
         if !(0.0..=1.0).contains(&self.occlude) || !(0.0..=1.0).contains(&self.absent) {
             bail!("--occlude and --absent are probabilities in [0, 1]");
         }
+        let defaults = SahrOptions::default();
         let mut square_dictionaries = Vec::new();
         for pair in &self.square_dictionaries {
             let Some((square, dictionary)) = pair.split_once('=') else {
@@ -156,12 +171,42 @@ impl RenderArgs {
                 max_tilt_deg: 0.5,
             }),
             square_dictionaries,
-            ..SahrOptions::default()
+            output_size: self.resolution,
+            view: ViewRanges {
+                distance_m: self.distance.unwrap_or(defaults.view.distance_m),
+                elevation_deg: self.elevation.unwrap_or(defaults.view.elevation_deg),
+                ..defaults.view
+            },
+            ..defaults
         })
     }
 }
 
+/// `1.6:1.8` → (1.6, 1.8).
+fn parse_range(text: &str) -> Result<(f64, f64), String> {
+    let invalid = || format!("{text:?} is not MIN:MAX (e.g. 1.6:1.8)");
+    let (low, high) = text.split_once(':').ok_or_else(invalid)?;
+    let low: f64 = low.trim().parse().map_err(|_| invalid())?;
+    let high: f64 = high.trim().parse().map_err(|_| invalid())?;
+    if !(low.is_finite() && high.is_finite() && low <= high) {
+        return Err(invalid());
+    }
+    Ok((low, high))
+}
+
+/// `1280x720` → (1280, 720).
+fn parse_resolution(text: &str) -> Result<(u32, u32), String> {
+    let invalid = || format!("{text:?} is not WIDTHxHEIGHT (e.g. 1280x720)");
+    let (width, height) = text.split_once(['x', 'X', '×']).ok_or_else(invalid)?;
+    let width: u32 = width.trim().parse().map_err(|_| invalid())?;
+    let height: u32 = height.trim().parse().map_err(|_| invalid())?;
+    Ok((width, height))
+}
+
 pub fn run(args: &RenderArgs) -> Result<()> {
+    if args.resolution.is_some() && !matches!(args.preset, Preset::Sahr) {
+        bail!("--resolution applies to --preset sahr only");
+    }
     if let Preset::Calibration = args.preset {
         use datasets::presets::calibration::{
             calibration_board, write_calibration_scene, CalibrationOptions,

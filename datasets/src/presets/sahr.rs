@@ -119,6 +119,12 @@ pub struct SahrOptions {
     pub image_width: u32,
     /// Image height, pixels.
     pub image_height: u32,
+    /// The frames as a lower-resolution camera of the same lens sees them:
+    /// rendered at `image_width`×`image_height`, then area-downscaled to
+    /// this size, with the intrinsics scaled about the pixel centres
+    /// (`fx·s`, `(cx + ½)·s − ½`; the distortion is unchanged). `None`
+    /// keeps the rendered size.
+    pub output_size: Option<(u32, u32)>,
     /// Range of the focal length (fx = fy), pixels.
     pub focal_px: (f64, f64),
     /// Ranges of the camera pose.
@@ -260,6 +266,7 @@ impl Default for SahrOptions {
             absent_probability: 0.0,
             image_width: 1920,
             image_height: 1080,
+            output_size: None,
             focal_px: (1300.0, 1500.0),
             view: ViewRanges::default(),
             placement_jitter: true,
@@ -610,7 +617,11 @@ fn misplaced(
 #[derive(Debug, Clone)]
 pub struct SahrRenderer {
     options: SahrOptions,
+    /// The camera the frames are seen with (scaled when
+    /// [`SahrOptions::output_size`] is set).
     camera: CameraModel,
+    /// The camera the scene is rendered with.
+    render_camera: CameraModel,
     rays: RayMap,
     targets: Vec<TargetSpec>,
     /// Per target (rig order), per marker id, its cells.
@@ -629,8 +640,12 @@ impl SahrRenderer {
             options.focal_px,
             options.distortion,
         )?;
-        let camera = CameraModel::from_intrinsics(&intrinsics)?;
-        let rays = RayMap::new(&camera)?;
+        let render_camera = CameraModel::from_intrinsics(&intrinsics)?;
+        let rays = RayMap::new(&render_camera)?;
+        let camera = match options.output_size {
+            Some(size) => CameraModel::from_intrinsics(&downscaled_intrinsics(&intrinsics, size))?,
+            None => render_camera.clone(),
+        };
         let mut targets = sahr_targets_with(options.layout, &options.square_dictionaries)?;
         if let Some(misplacement) = options.misplaced_markers {
             let mut rng = stream(options.seed, Purpose::Placement, 0);
@@ -657,6 +672,7 @@ impl SahrRenderer {
         Ok(SahrRenderer {
             options: options.clone(),
             camera,
+            render_camera,
             rays,
             targets,
             bits,
@@ -669,7 +685,7 @@ impl SahrRenderer {
         &self.options
     }
 
-    /// The camera intrinsics of the sequence.
+    /// The camera intrinsics of the sequence (of the written frames).
     pub fn intrinsics(&self) -> &Intrinsics {
         self.camera.intrinsics()
     }
@@ -901,6 +917,10 @@ impl SahrRenderer {
             &setup.table_from_front,
             &setup.settings,
         )?;
+        let image = match self.options.output_size {
+            Some(size) => downscale_area(&image, size)?,
+            None => image,
+        };
         let truth = self.truth(&setup);
         Ok(SahrFrame {
             image,
@@ -923,7 +943,7 @@ impl SahrRenderer {
             if let Some(target) = self.targets.iter().find(|target| &target.name == name) {
                 visibility.insert(
                     name.clone(),
-                    visible_markers(&view, &self.camera, target, pose),
+                    visible_markers(&view, &self.render_camera, target, pose),
                 );
             }
         }
@@ -1022,8 +1042,72 @@ fn validate(options: &SahrOptions) -> Result<(), DatasetError> {
     if options.image_width < 16 || options.image_height < 16 {
         return Err(DatasetError::invalid("image size", "at least 16×16 pixels"));
     }
+    if let Some((width, height)) = options.output_size {
+        if width < 16 || height < 16 || width > options.image_width || height > options.image_height
+        {
+            return Err(DatasetError::invalid(
+                "output size",
+                format!(
+                    "{width}×{height} must be at least 16×16 and at most the rendered {}×{}",
+                    options.image_width, options.image_height
+                ),
+            ));
+        }
+    }
     check_psf_sigma(options.psf_sigma_px)?;
     Ok(())
+}
+
+/// The intrinsics of the same lens on a sensor read out at `size`: pixel
+/// centres stay pixel centres (OpenCV's convention puts pixel i's centre at
+/// i, so the scaled centre of pixel i is (i + ½)·s − ½).
+pub fn downscaled_intrinsics(intrinsics: &Intrinsics, (width, height): (u32, u32)) -> Intrinsics {
+    let scale_x = f64::from(width) / f64::from(intrinsics.image_width);
+    let scale_y = f64::from(height) / f64::from(intrinsics.image_height);
+    let mut scaled = intrinsics.clone();
+    let k = &mut scaled.camera_matrix;
+    k[(0, 0)] *= scale_x;
+    k[(0, 1)] *= scale_x;
+    k[(0, 2)] = (k[(0, 2)] + 0.5) * scale_x - 0.5;
+    k[(1, 1)] *= scale_y;
+    k[(1, 2)] = (k[(1, 2)] + 0.5) * scale_y - 0.5;
+    scaled.image_width = width;
+    scaled.image_height = height;
+    scaled
+}
+
+/// `image` area-averaged down to `size` (OpenCV's INTER_AREA, what a
+/// camera's own binning or scaler comes closest to).
+pub fn downscale_area(
+    image: &GrayImage,
+    (width, height): (u32, u32),
+) -> Result<GrayImage, DatasetError> {
+    use opencv::prelude::*;
+    let failed = |reason: String| DatasetError::invalid("output size", reason);
+    let dimension =
+        |value: u32| i32::try_from(value).map_err(|_| failed(format!("{value} px is too large")));
+    let source = Mat::new_rows_cols_with_data(
+        dimension(image.height())?,
+        dimension(image.width())?,
+        image.as_raw(),
+    )
+    .map_err(|error| failed(error.to_string()))?;
+    let mut resized = Mat::default();
+    opencv::imgproc::resize(
+        &source,
+        &mut resized,
+        opencv::core::Size::new(dimension(width)?, dimension(height)?),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )
+    .map_err(|error| failed(error.to_string()))?;
+    let bytes = resized
+        .data_bytes()
+        .map_err(|error| failed(error.to_string()))?
+        .to_vec();
+    GrayImage::from_raw(width, height, bytes)
+        .ok_or_else(|| failed("the resized image has the wrong size".into()))
 }
 
 /// Black and white ink of one print.

@@ -86,3 +86,4 @@ pub fn json_lines(path: &Path) -> Vec<serde_json::Value> {
         .map(|line| serde_json::from_str(line).unwrap())
         .collect()
 }
+pub mod opencv_reference;

@@ -13,6 +13,9 @@ use crate::CharucoError;
 /// (the two edges of a marker's thresholded ring differ by a few per cent).
 const MAX_DUPLICATE_PERIMETER_RATIO: f64 = 1.1;
 
+/// OpenCV 4.6's default `minMarkerPerimeterRate`.
+const OPENCV_MIN_PERIMETER_RATE: f64 = 0.03;
+
 /// One thresholding of the image.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThresholdPass {
@@ -21,6 +24,8 @@ pub struct ThresholdPass {
     pub downscale: u32,
     /// Adaptive-threshold window (odd), in pixels of the (scaled) image.
     pub window_px: i32,
+    /// A pixel is dark when this many gray levels below its window's mean.
+    pub offset: f64,
 }
 
 /// Tuning of the candidate search.
@@ -28,10 +33,12 @@ pub struct ThresholdPass {
 pub struct CandidateParams {
     /// The thresholdings whose outlines are collected.
     pub passes: Vec<ThresholdPass>,
-    /// A pixel is dark when this many gray levels below its window's mean.
-    pub threshold_offset: f64,
+    /// Further thresholdings for a frame in which the first search left a
+    /// target without a pose (small or low-contrast markers).
+    pub rescue_passes: Vec<ThresholdPass>,
     /// Smallest marker perimeter considered, full-image px (a 5×5 marker
-    /// needs about 2 px per cell to be read).
+    /// needs about 2 px per cell to be read); lowered to OpenCV's 3 % of
+    /// the larger image side in images under 1200 px.
     pub min_perimeter_px: f64,
     /// Polygon approximation tolerance as a share of the perimeter.
     pub polygon_accuracy: f64,
@@ -52,6 +59,7 @@ impl Default for CandidateParams {
                 ThresholdPass {
                     downscale: 1,
                     window_px: 5,
+                    offset: 10.0,
                 },
                 // A wide window (15 full-image px) closes the thresholded
                 // rings of markers with wide, blurred borders (white-on-black
@@ -60,9 +68,28 @@ impl Default for CandidateParams {
                 ThresholdPass {
                     downscale: 2,
                     window_px: 7,
+                    offset: 10.0,
                 },
             ],
-            threshold_offset: 10.0,
+            // OpenCV's smallest window and offset: it separates 12-px board
+            // markers (720p, 1.7 m) from the chess squares they touch where
+            // 5 px closes the gap of a third of them, but it traces every
+            // noise speck, so it runs only when the first search left a
+            // target unposed (30–50 % more time for such a frame).
+            rescue_passes: vec![
+                ThresholdPass {
+                    downscale: 1,
+                    window_px: 3,
+                    offset: 7.0,
+                },
+                // OpenCV's middle window: it averages sensor noise that
+                // breaks the small one's outlines of small markers.
+                ThresholdPass {
+                    downscale: 1,
+                    window_px: 13,
+                    offset: 7.0,
+                },
+            ],
             min_perimeter_px: 36.0,
             polygon_accuracy: 0.04,
             min_border_distance_px: 3.0,
@@ -98,8 +125,21 @@ impl Quad {
     }
 }
 
-/// Finds candidate quads in an 8-bit gray image.
+/// Finds candidate quads in an 8-bit gray image with `params.passes`.
 pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, CharucoError> {
+    let mut quads = Vec::new();
+    add_quads(gray, params, &params.passes, &mut quads)?;
+    Ok(quads)
+}
+
+/// Adds the quads that `passes` outline in `gray` to `quads` (a quad
+/// already there is kept once).
+pub fn add_quads(
+    gray: &Mat,
+    params: &CandidateParams,
+    passes: &[ThresholdPass],
+    quads: &mut Vec<Quad>,
+) -> Result<(), CharucoError> {
     let width = f64::from(gray.cols());
     let height = f64::from(gray.rows());
     let mut smoothed = Mat::default();
@@ -120,7 +160,7 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
         gray
     };
     let mut halved = Mat::default();
-    if params.passes.iter().any(|pass| pass.downscale == 2) {
+    if passes.iter().any(|pass| pass.downscale == 2) {
         imgproc::resize(
             source,
             &mut halved,
@@ -131,15 +171,14 @@ pub fn find_quads(gray: &Mat, params: &CandidateParams) -> Result<Vec<Quad>, Cha
         )
         .map_err(CharucoError::opencv("resize"))?;
     }
-    let mut quads: Vec<Quad> = Vec::new();
-    for pass in &params.passes {
+    for pass in passes {
         let (image, scale) = match pass.downscale {
             2 => (&halved, 2.0),
             _ => (source, 1.0),
         };
-        collect_quads(image, *pass, scale, width, height, params, &mut quads)?;
+        collect_quads(image, *pass, scale, width, height, params, quads)?;
     }
-    Ok(quads)
+    Ok(())
 }
 
 /// Thresholds `image` (the full image scaled down by `scale`) and adds the
@@ -154,6 +193,11 @@ fn collect_quads(
     quads: &mut Vec<Quad>,
 ) -> Result<(), CharucoError> {
     let max_perimeter_px = 4.0 * width.max(height);
+    // OpenCV's floor (3 % of the larger image side) where it is lower: in a
+    // 960×540 image a far board's markers are 9 px across.
+    let min_perimeter_px = params
+        .min_perimeter_px
+        .min(OPENCV_MIN_PERIMETER_RATE * width.max(height));
     let mut thresholded = Mat::default();
     imgproc::adaptive_threshold(
         image,
@@ -162,7 +206,7 @@ fn collect_quads(
         imgproc::ADAPTIVE_THRESH_MEAN_C,
         imgproc::THRESH_BINARY_INV,
         pass.window_px,
-        params.threshold_offset,
+        pass.offset,
     )
     .map_err(CharucoError::opencv("adaptiveThreshold"))?;
     let mut contours: Vector<Vector<Point>> = Vector::new();
@@ -183,7 +227,7 @@ fn collect_quads(
         }
         let length = scale
             * imgproc::arc_length(&contour, true).map_err(CharucoError::opencv("arcLength"))?;
-        if length < params.min_perimeter_px || length > max_perimeter_px {
+        if length < min_perimeter_px || length > max_perimeter_px {
             continue;
         }
         imgproc::approx_poly_dp(

@@ -9,8 +9,24 @@ use crate::gray_image::GrayImage;
 use crate::homography::Homography;
 
 /// Share of the border cells that may read white (OpenCV allows 0.35; with
-/// four dictionaries searched at once we are stricter).
+/// four dictionaries searched at once we are stricter where cells are large
+/// enough to read sharply: there a white border cell means the quad is not
+/// the marker's border, e.g. the outline of its white margin).
 const MAX_BORDER_ERROR_RATE: f64 = 0.15;
+/// Cells smaller than this (px) blur into the white gap round a ChArUco
+/// marker; their border is allowed OpenCV's share of wrong cells.
+const SMALL_CELL_PX: f64 = 3.0;
+const MAX_SMALL_CELL_BORDER_ERROR_RATE: f64 = 0.35;
+
+/// The share of border cells that may read wrong in a marker of `side`
+/// cells whose quad has this perimeter.
+fn border_error_rate(perimeter_px: f64, side: usize) -> f64 {
+    if perimeter_px / 4.0 / (side as f64) < SMALL_CELL_PX {
+        MAX_SMALL_CELL_BORDER_ERROR_RATE
+    } else {
+        MAX_BORDER_ERROR_RATE
+    }
+}
 /// Gray levels between the dark and bright cell groups below which a quad is
 /// not a printed marker.
 const MIN_CELL_CONTRAST: f64 = 20.0;
@@ -72,14 +88,15 @@ pub fn decode_quad(
     for bits in sizes {
         let side = bits as usize + 2;
         // A one-sample read of the border rejects most candidates cheaply.
-        if !border_plausible(image, &homography, side, polarity) {
+        let error_rate = border_error_rate(quad.perimeter(), side);
+        if !border_plausible(image, &homography, side, polarity, error_rate) {
             continue;
         }
         let Some(cells) = read_cells(image, &homography, side, &CELL_SAMPLE_OFFSETS) else {
             continue;
         };
         for &inverted in inversions(polarity) {
-            let Some(code) = code_from_cells(&cells, bits as usize, inverted) else {
+            let Some(code) = code_from_cells(&cells, bits as usize, inverted, error_rate) else {
                 continue;
             };
             for (book_index, book) in books.iter().enumerate() {
@@ -124,21 +141,40 @@ pub(crate) fn dark_border_plausible(image: &GrayImage, quad: &Quad, side: usize)
         Point2::new(0.0, 1.0),
     ];
     Homography::from_four_points(&unit_square, &quad.corners).is_some_and(|homography| {
-        border_plausible(image, &homography, side, MarkerPolarity::BlackOnWhite)
+        border_plausible(
+            image,
+            &homography,
+            side,
+            MarkerPolarity::BlackOnWhite,
+            border_error_rate(quad.perimeter(), side),
+        )
     })
+}
+
+/// What the cells of a marker read where a pose puts it, against the code
+/// that should be there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CodeAgreement {
+    /// Cells that read as the code says (the border as the border's colour).
+    pub agreeing: usize,
+    /// Cells read.
+    pub read: usize,
+    /// Mean gray level of the cells read dark and of those read bright.
+    pub dark_level: f64,
+    pub bright_level: f64,
 }
 
 /// How many cells of the marker at `corners` (TL, TR, BR, BL) read as the
 /// `expected` upright code says (`true` = white, inner bits row-major; the
-/// border must read dark): `(agreeing, read)`, or `None` outside the image.
-/// This checks a pose against the image content without decoding.
+/// border must read dark), or `None` outside the image. This checks a pose
+/// against the image content without decoding.
 pub fn code_agreement(
     image: &GrayImage,
     corners: &[Point2<f64>; 4],
     expected: &[bool],
     bits: usize,
     inverted: bool,
-) -> Option<(usize, usize)> {
+) -> Option<CodeAgreement> {
     let side = bits + 2;
     let unit_square = [
         Point2::new(0.0, 0.0),
@@ -150,9 +186,17 @@ pub fn code_agreement(
     let cells = read_cells(image, &homography, side, &CELL_SAMPLE_OFFSETS)?;
     let threshold = otsu_threshold(&cells)?;
     let mut agreeing = 0;
+    let (mut dark_sum, mut dark_count, mut bright_sum) = (0.0, 0usize, 0.0);
     for row in 0..side {
         for column in 0..side {
-            let white = (cells[row * side + column] >= threshold) != inverted;
+            let value = cells[row * side + column];
+            if value >= threshold {
+                bright_sum += value;
+            } else {
+                dark_sum += value;
+                dark_count += 1;
+            }
+            let white = (value >= threshold) != inverted;
             let on_border = row == 0 || column == 0 || row == side - 1 || column == side - 1;
             let expected_white = !on_border && expected[(row - 1) * bits + (column - 1)];
             if white == expected_white {
@@ -160,7 +204,13 @@ pub fn code_agreement(
             }
         }
     }
-    Some((agreeing, side * side))
+    let read = side * side;
+    Some(CodeAgreement {
+        agreeing,
+        read,
+        dark_level: dark_sum / dark_count.max(1) as f64,
+        bright_level: bright_sum / (read - dark_count).max(1) as f64,
+    })
 }
 
 fn inversions(polarity: MarkerPolarity) -> &'static [bool] {
@@ -209,6 +259,7 @@ fn border_plausible(
     homography: &Homography,
     side: usize,
     polarity: MarkerPolarity,
+    error_rate: f64,
 ) -> bool {
     let Some(cells) = read_cells(image, homography, side, &[0.0]) else {
         return false;
@@ -232,7 +283,7 @@ fn border_plausible(
         }
     }
     // Twice the final tolerance: one sample per cell is noisier.
-    let allowed = (2.0 * MAX_BORDER_ERROR_RATE * border_cells as f64).ceil() as usize;
+    let allowed = (2.0 * error_rate * border_cells as f64).ceil() as usize;
     inversions(polarity).iter().any(|&inverted| {
         let wrong = if inverted {
             dark_border
@@ -251,7 +302,12 @@ struct ReadCode {
 
 /// Splits the cells into dark and bright (Otsu), checks the border and packs
 /// the inner bits (`true` = white, as OpenCV's dictionaries store them).
-fn code_from_cells(cells: &[f64], bits: usize, inverted: bool) -> Option<ReadCode> {
+fn code_from_cells(
+    cells: &[f64],
+    bits: usize,
+    inverted: bool,
+    error_rate: f64,
+) -> Option<ReadCode> {
     let threshold = otsu_threshold(cells)?;
     let side = bits + 2;
     let dark: Vec<f64> = cells.iter().copied().filter(|v| *v < threshold).collect();
@@ -272,7 +328,7 @@ fn code_from_cells(cells: &[f64], bits: usize, inverted: bool) -> Option<ReadCod
             }
         }
     }
-    if border_errors as f64 > MAX_BORDER_ERROR_RATE * border_cells as f64 {
+    if border_errors as f64 > error_rate * border_cells as f64 {
         return None;
     }
     let mut inner = Vec::with_capacity(bits * bits);

@@ -14,7 +14,7 @@ use rig::{CharucoSpec, Rig, TargetSpec};
 use crate::apriltags::{
     border_levels, tag_crops, AprilTagReader, AprilTagSearch, FoundTag, TagCrop,
 };
-use crate::candidates::{find_quads, CandidateParams, Quad};
+use crate::candidates::{add_quads, find_quads, CandidateParams, Quad};
 use crate::decode::{code_agreement, decode_quad, DecodedMarker, MarkerPolarity};
 use crate::dictionary::CodeBook;
 use crate::edge_lines::{refine_corners, EdgeGeometry};
@@ -56,14 +56,24 @@ const LENIENT_BIT_ERROR_DIVISOR: u32 = 5;
 /// ChArUco corners are saddle points good to a tenth of a pixel or two; a
 /// board pose fitting them worse than this is resting on something else.
 const MAX_CHARUCO_RESIDUAL_PX: f64 = 0.5;
-/// Without a code check, a board pose needs this many corners (and two
-/// decoded markers).
+/// Without a code check, a board pose needs this many corners and this
+/// many markers where it puts them.
 const MIN_UNVERIFIED_CORNERS: usize = 16;
+const MIN_SUPPORTING_MARKERS: usize = 2;
 /// Re-predictions of the chessboard corners from those already found.
 const GROWTH_ROUNDS: usize = 3;
 /// A saddle that lands farther than this share of a square from its
 /// prediction belongs to something else.
 const MAX_SADDLE_SHIFT_SQUARES: f64 = 0.2;
+/// A board marker not decoded is recovered where the board's pose puts it
+/// when at least this share of its cells read as its code (a covered
+/// marker, a chess square or the board's 180° twin read 50–75 %).
+const MIN_RECOVERED_AGREEMENT: f64 = 0.9;
+/// Markers with smaller cells are not read back at a predicted place, px.
+const MIN_RECOVERED_CELL_PX: f64 = 1.2;
+/// A board pose from marker corners alone must fit them this well (RMS,
+/// px): edge-line corners are good to a few tenths.
+const MAX_MARKER_POSE_RESIDUAL_PX: f64 = 1.0;
 
 /// How well the camera model is known: board poses are checked against it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -118,6 +128,14 @@ pub struct DetectorParams {
     pub apriltag_search: AprilTagSearch,
 }
 
+/// Whether markers found where a pose puts them get their corners fitted
+/// to their edges (measurements) or keep the predicted ones (a record).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum EdgeFit {
+    Fit,
+    Skip,
+}
+
 /// A rig marker found in the image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarkerDetection {
@@ -128,6 +146,9 @@ pub struct MarkerDetection {
     /// (kept only for ChArUco boards, to predict the chessboard corners).
     pub corners_px: [Point2<f64>; 4],
     pub refined: bool,
+    /// Read with more wrong cells than the dictionary corrects (a board's
+    /// ids are read leniently: its pose must then confirm them).
+    pub lenient: bool,
 }
 
 /// A ChArUco corner found in the image.
@@ -301,6 +322,11 @@ impl RigDetector {
         })
     }
 
+    /// The code books of the rig's ArUco dictionaries (board ids lenient).
+    pub fn code_books(&self) -> &[CodeBook] {
+        &self.books
+    }
+
     /// The camera model the detector projects with.
     pub fn camera(&self) -> &CameraModel {
         &self.camera
@@ -321,22 +347,98 @@ impl RigDetector {
         }
         let gray_mat = to_gray(image)?;
         let gray = GrayImage::from_mat(&gray_mat)?;
-        let (decoded, tag_crops) = self.search_candidates(&gray_mat, &gray)?;
+        let mut quads = if self.books.is_empty() && !self.tags_in_candidates() {
+            Vec::new()
+        } else {
+            find_quads(&gray_mat, &self.params.candidates)?
+        };
+        let mut detections = self.detect_in_quads(&gray, &quads)?;
+        let rescue = &self.params.candidates.rescue_passes;
+        let unposed_boards: Vec<usize> = detections
+            .targets
+            .iter()
+            .filter(|result| {
+                self.targets[result.target].spec.charuco().is_some()
+                    && !matches!(result.outcome, TargetOutcome::Pose(_))
+            })
+            .map(|result| result.target)
+            .collect();
+        if rescue.is_empty() || quads.is_empty() || unposed_boards.is_empty() {
+            return Ok(detections);
+        }
+        // A board left unposed: its markers may be too small or faint for
+        // the first thresholds. Finer ones add candidates; only the new
+        // ones are read, and only the unposed boards are solved again.
+        let first_new = quads.len();
+        add_quads(&gray_mat, &self.params.candidates, rescue, &mut quads)?;
+        let (decoded, _) = self.read_candidates(&gray, &quads[first_new..]);
+        let decoded: Vec<DecodedMarker> = decoded
+            .into_iter()
+            .filter(|marker| {
+                self.owner
+                    .get(&(marker.book, marker.id))
+                    .is_some_and(|target| {
+                        unposed_boards.contains(target)
+                            && !detections
+                                .markers
+                                .iter()
+                                .any(|m| m.target == *target && m.id == marker.id)
+                    })
+            })
+            .collect();
+        if decoded.is_empty() {
+            return Ok(detections);
+        }
+        let (markers, _, unrefined) = self.refine_markers(&gray, decoded);
+        detections.markers.extend(markers);
+        detections.unrefined_markers += unrefined;
+        for index in unposed_boards {
+            let (result, recovered) = self.solve_target(&gray, index, &detections.markers);
+            detections.targets[index] = result;
+            merge_recovered(&mut detections.markers, index, true, recovered);
+        }
+        Ok(detections)
+    }
+
+    fn is_board(&self, index: usize) -> bool {
+        self.targets[index].spec.charuco().is_some()
+    }
+
+    fn tags_in_candidates(&self) -> bool {
+        self.apriltags
+            .as_ref()
+            .is_some_and(|reader| reader.reads_candidates(self.params.apriltag_search))
+    }
+
+    /// Everything found from the candidate `quads` of one image.
+    fn detect_in_quads(
+        &self,
+        gray: &GrayImage,
+        quads: &[Quad],
+    ) -> Result<ImageDetections, CharucoError> {
+        let (decoded, tag_crops) = self.read_candidates(gray, quads);
         let (mut markers, mut foreign_markers, mut unrefined_markers) =
-            self.refine_markers(&gray, decoded);
+            self.refine_markers(gray, decoded);
         if let Some(reader) = &self.apriltags {
             let found = match &tag_crops {
-                Some(crops) => reader.read_in(&gray, crops)?,
-                None => reader.read(&gray)?,
+                Some(crops) => reader.read_in(gray, crops)?,
+                None => reader.read(gray)?,
             };
-            let (tags, foreign, unrefined) = self.refine_tags(&gray, found);
+            let (tags, foreign, unrefined) = self.refine_tags(gray, found);
             markers.extend(tags);
             foreign_markers += foreign;
             unrefined_markers += unrefined;
         }
-        let targets = (0..self.targets.len())
-            .map(|index| self.solve_target(&gray, index, &markers))
-            .collect();
+        let mut targets = Vec::with_capacity(self.targets.len());
+        let mut recovered = Vec::new();
+        for index in 0..self.targets.len() {
+            let (result, found) = self.solve_target(gray, index, &markers);
+            targets.push(result);
+            recovered.push((index, found));
+        }
+        for (index, found) in recovered {
+            merge_recovered(&mut markers, index, self.is_board(index), found);
+        }
         Ok(ImageDetections {
             markers,
             foreign_markers,
@@ -352,7 +454,8 @@ impl RigDetector {
     pub fn apriltag_crops(&self, image: &Mat) -> Result<Option<Vec<TagCrop>>, CharucoError> {
         let gray_mat = to_gray(image)?;
         let gray = GrayImage::from_mat(&gray_mat)?;
-        Ok(self.search_candidates(&gray_mat, &gray)?.1)
+        let quads = find_quads(&gray_mat, &self.params.candidates)?;
+        Ok(self.read_candidates(&gray, &quads).1)
     }
 
     /// The candidate search, run once: the quads read as ArUco codes of the
@@ -360,25 +463,17 @@ impl RigDetector {
     /// candidates — the rectangles round the quads no marker of the rig
     /// claimed (a tag's black square is found like an ArUco marker's).
     #[allow(clippy::type_complexity)]
-    fn search_candidates(
+    fn read_candidates(
         &self,
-        gray_mat: &Mat,
         gray: &GrayImage,
-    ) -> Result<(Vec<DecodedMarker>, Option<Vec<TagCrop>>), CharucoError> {
-        let tags_in_candidates = self
-            .apriltags
-            .as_ref()
-            .is_some_and(|reader| reader.reads_candidates(self.params.apriltag_search));
-        let quads = if self.books.is_empty() && !tags_in_candidates {
-            Vec::new()
-        } else {
-            find_quads(gray_mat, &self.params.candidates)?
-        };
+        quads: &[Quad],
+    ) -> (Vec<DecodedMarker>, Option<Vec<TagCrop>>) {
+        let tags_in_candidates = self.tags_in_candidates();
         let mut decoded: Vec<DecodedMarker> = Vec::new();
         let mut unclaimed: Vec<&Quad> = Vec::new();
         // Centres of the quads read as markers of the rig.
         let mut claimed: Vec<Point2<f64>> = Vec::new();
-        for quad in &quads {
+        for quad in quads {
             let marker = if self.books.is_empty() {
                 None
             } else {
@@ -414,7 +509,7 @@ impl RigDetector {
             }
             _ => None,
         };
-        Ok((decoded, crops))
+        (decoded, crops)
     }
 
     fn refine_markers(
@@ -450,12 +545,19 @@ impl RigDetector {
                 continue;
             };
             let geometry = self.edge_geometry(target, marker);
+            // `marker.book` is the rig's dictionary index by now.
+            let lenient = self
+                .book_dictionary
+                .iter()
+                .position(|&dictionary| dictionary == marker.book)
+                .is_some_and(|book| marker.bit_errors > self.books[book].max_bit_errors());
             match refine_corners(gray, &self.camera, &marker.corners, geometry) {
                 Some(corners_px) => markers.push(MarkerDetection {
                     target,
                     id: marker.id,
                     corners_px,
                     refined: true,
+                    lenient,
                 }),
                 None => {
                     unrefined += 1;
@@ -468,6 +570,7 @@ impl RigDetector {
                             id: marker.id,
                             corners_px: marker.corners,
                             refined: false,
+                            lenient,
                         });
                     }
                 }
@@ -521,6 +624,7 @@ impl RigDetector {
                     id: tag.id,
                     corners_px,
                     refined: true,
+                    lenient: false,
                 }),
                 // Edges that do not fit straight lines (occluded, cut by the
                 // image border, or another tag's corner squares in the way):
@@ -533,6 +637,7 @@ impl RigDetector {
                         id: tag.id,
                         corners_px: tag.corners,
                         refined: true,
+                        lenient: false,
                     })
                 }
                 None => unrefined += 1,
@@ -545,27 +650,23 @@ impl RigDetector {
         let model = &self.targets[target];
         let cells = f64::from(model.spec.dictionary.marker_bits + 2);
         let cell_px = perimeter(&marker.corners) / 4.0 / cells;
-        let quiet_zone_cells = match model.spec.charuco() {
-            Some(board) => {
-                let cell_m = board.marker_length_m / cells;
-                0.5 * (board.square_length_m - board.marker_length_m) / cell_m
-            }
-            None => ASSUMED_QUIET_ZONE_CELLS,
-        };
         EdgeGeometry::for_marker(
             cell_px,
-            quiet_zone_cells,
+            self.quiet_zone_cells(target),
             marker.inside_level,
             marker.outside_level,
         )
     }
 
+    /// The target's pose from its markers (and, for a board, its ChArUco
+    /// corners); with a board, also the board markers that were not decoded
+    /// but read where the board's pose puts them.
     fn solve_target(
         &self,
         gray: &GrayImage,
         index: usize,
         markers: &[MarkerDetection],
-    ) -> TargetResult {
+    ) -> (TargetResult, Vec<MarkerDetection>) {
         let model = &self.targets[index];
         let seen: Vec<&MarkerDetection> = markers.iter().filter(|m| m.target == index).collect();
         let mut result = TargetResult {
@@ -575,7 +676,7 @@ impl RigDetector {
             outcome: TargetOutcome::NotSeen,
         };
         if seen.is_empty() {
-            return result;
+            return (result, Vec::new());
         }
         let marker_points: Vec<PointObservation> = seen
             .iter()
@@ -607,14 +708,14 @@ impl RigDetector {
                     &self.params.solver,
                 ))
             };
-            return result;
+            return (result, Vec::new());
         };
         if seen.len() < MIN_BOARD_MARKERS {
             result.outcome = TargetOutcome::Rejected(PoseRejection::TooFewPoints {
                 found: 4 * seen.len(),
                 needed: 4 * MIN_BOARD_MARKERS,
             });
-            return result;
+            return (result, Vec::new());
         }
         // Few, small markers often leave their pose ambiguous; each candidate
         // predicts the chessboard corners, and the one whose predictions land
@@ -630,7 +731,7 @@ impl RigDetector {
                 Ok(predictors) => predictors,
                 Err(rejection) => {
                     result.outcome = TargetOutcome::Rejected(rejection);
-                    return result;
+                    return (result, Vec::new());
                 }
             };
         // Each hypothesis is grown and checked on its own; the verified one
@@ -673,9 +774,227 @@ impl RigDetector {
                 }),
             ),
         };
+        let (outcome, corners) = match outcome {
+            TargetOutcome::Pose(_) => (outcome, corners),
+            // Too few or unverifiable chessboard corners: the board's
+            // decoded markers are points of the same board.
+            rejected => match self.board_pose_from_markers(gray, index, &seen) {
+                Some(estimate) => (TargetOutcome::Pose(Box::new(estimate)), Vec::new()),
+                None => (rejected, corners),
+            },
+        };
+        // The markers the pose puts where their codes read, for the record
+        // (the pose rests on the chessboard corners, or already used them):
+        // predicted corners, no edge fits.
+        let recovered = match &outcome {
+            TargetOutcome::Pose(estimate) => self.recover_board_markers(
+                gray,
+                index,
+                &estimate.camera_from_target.pose,
+                &seen,
+                EdgeFit::Skip,
+            ),
+            _ => Vec::new(),
+        };
         result.outcome = outcome;
         result.charuco_corners = corners;
-        result
+        (result, recovered)
+    }
+
+    /// The board markers not decoded in the image but found where
+    /// `camera_from_board` puts them: their cells read as their code (a
+    /// covered marker or a chess square reads as noise), corners refined
+    /// on the edges when they fit (else predicted, marked unrefined).
+    fn recover_board_markers(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        camera_from_board: &geometry::Pose,
+        seen: &[&MarkerDetection],
+        edge_fit: EdgeFit,
+    ) -> Vec<MarkerDetection> {
+        let model = &self.targets[index];
+        let Some(book) = self
+            .books
+            .iter()
+            .find(|book| book.dictionary == model.spec.dictionary)
+        else {
+            return Vec::new();
+        };
+        let bits = model.spec.dictionary.marker_bits as usize;
+        let cells = (bits + 2) as f64;
+        let inverted = self.params.polarity == MarkerPolarity::WhiteOnBlack;
+        let square_per_marker = model
+            .spec
+            .charuco()
+            .map_or(1.0, |board| board.square_length_m / board.marker_length_m);
+        let mut ids: Vec<u32> = model.corners_by_id.keys().copied().collect();
+        ids.sort_unstable();
+        let mut recovered = Vec::new();
+        for id in ids {
+            // Decoded markers refined on their edges stay; decoded ones
+            // whose edges did not fit (their quad often traces the white
+            // gap round them) are placed where the board puts them.
+            let decoded = seen.iter().find(|marker| marker.id == id);
+            if decoded.is_some_and(|marker| marker.refined) {
+                continue;
+            }
+            let Some(corners_px) =
+                self.projected_marker(camera_from_board, &model.corners_by_id[&id])
+            else {
+                continue;
+            };
+            let cell_px = perimeter(&corners_px) / 4.0 / cells;
+            // A decoded marker the pose puts elsewhere is a misread.
+            if decoded.is_some_and(|marker| {
+                let square_px = cell_px * cells * square_per_marker;
+                marker
+                    .corners_px
+                    .iter()
+                    .zip(&corners_px)
+                    .any(|(found, predicted)| (found - predicted).norm() > 0.3 * square_px)
+            }) {
+                continue;
+            }
+            if cell_px < MIN_RECOVERED_CELL_PX
+                || !corners_px
+                    .iter()
+                    .all(|c| gray.contains(c.x, c.y, 2.0 * cell_px))
+            {
+                continue;
+            }
+            let Some(expected) = book.upright_bits(id) else {
+                continue;
+            };
+            let Some(read) = code_agreement(gray, &corners_px, &expected, bits, inverted) else {
+                continue;
+            };
+            if decoded.is_none()
+                && (read.agreeing as f64) < MIN_RECOVERED_AGREEMENT * read.read as f64
+            {
+                continue;
+            }
+            let (inside, outside) = if inverted {
+                (read.bright_level, read.dark_level)
+            } else {
+                (read.dark_level, read.bright_level)
+            };
+            let geometry =
+                EdgeGeometry::for_marker(cell_px, self.quiet_zone_cells(index), inside, outside);
+            let refined = match edge_fit {
+                EdgeFit::Fit => refine_corners(gray, &self.camera, &corners_px, geometry),
+                EdgeFit::Skip => None,
+            };
+            recovered.push(MarkerDetection {
+                target: index,
+                id,
+                corners_px: refined.unwrap_or(corners_px),
+                refined: refined.is_some(),
+                lenient: false,
+            });
+        }
+        recovered
+    }
+
+    /// The pixel corners of a marker whose corners in the target frame are
+    /// `corners`, seen from `camera_from_target`.
+    fn projected_marker(
+        &self,
+        camera_from_target: &geometry::Pose,
+        corners: &[Point3<f64>; 4],
+    ) -> Option<[Point2<f64>; 4]> {
+        let mut projected = [Point2::origin(); 4];
+        for (slot, corner) in projected.iter_mut().zip(corners) {
+            *slot = self.camera.project(&(camera_from_target * corner))?;
+        }
+        Some(projected)
+    }
+
+    /// The white margin round the markers of target `index`, in code cells
+    /// (a board's gap between marker and square, else the assumed one).
+    fn quiet_zone_cells(&self, index: usize) -> f64 {
+        let model = &self.targets[index];
+        let cells = f64::from(model.spec.dictionary.marker_bits + 2);
+        match model.spec.charuco() {
+            Some(board) => {
+                let cell_m = board.marker_length_m / cells;
+                0.5 * (board.square_length_m - board.marker_length_m) / cell_m
+            }
+            None => ASSUMED_QUIET_ZONE_CELLS,
+        }
+    }
+
+    /// A board pose from the corners of its refined markers alone (decoded
+    /// ones, then those found where that pose puts them), for a board whose
+    /// chessboard corners are too few or too small to verify. Never from
+    /// one marker (its pose flips); the pose must fit the corners as
+    /// markers fit and, where the cells are large enough, read the board's
+    /// codes.
+    fn board_pose_from_markers(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        seen: &[&MarkerDetection],
+    ) -> Option<PoseEstimate> {
+        let model = &self.targets[index];
+        let refined: Vec<&MarkerDetection> = seen.iter().copied().filter(|m| m.refined).collect();
+        if refined.len() < MIN_MARKERS_PER_TARGET {
+            return None;
+        }
+        let solver = PoseSolverParams {
+            min_points: 4 * MIN_MARKERS_PER_TARGET,
+            ..self.params.solver
+        };
+        let points =
+            |markers: &[&MarkerDetection]| -> Vec<PointObservation> {
+                markers
+                    .iter()
+                    .filter_map(|marker| {
+                        let corners = model.corners_by_id.get(&marker.id)?;
+                        Some(corners.iter().zip(&marker.corners_px).map(
+                            |(point_in_target, pixel)| PointObservation {
+                                point_in_target: *point_in_target,
+                                pixel: *pixel,
+                            },
+                        ))
+                    })
+                    .flatten()
+                    .collect()
+            };
+        let first = solve_pose(&points(&refined), &self.camera, &solver).ok()?;
+        // More markers where the first pose puts them: a wider base.
+        let recovered = self.recover_board_markers(
+            gray,
+            index,
+            &first.camera_from_target.pose,
+            seen,
+            EdgeFit::Fit,
+        );
+        let mut all = refined.clone();
+        all.extend(recovered.iter().filter(|m| m.refined));
+        let estimate = if all.len() > refined.len() {
+            solve_pose(&points(&all), &self.camera, &solver).ok()?
+        } else {
+            first
+        };
+        if estimate.residual_px > MAX_MARKER_POSE_RESIDUAL_PX {
+            return None;
+        }
+        if estimate.outliers > 0 && estimate.inliers < 4 * MIN_MARKERS_PER_TARGET + 4 {
+            return None;
+        }
+        if let Some(worst_px) =
+            marker_disagreement(&self.camera, &estimate, seen, &model.corners_by_id)
+        {
+            if worst_px > self.params.lens.max_marker_disagreement_px() {
+                return None;
+            }
+        }
+        let (agreeing, read) = self.board_code_agreement(gray, index, &estimate)?;
+        if read >= MIN_VERIFIED_CELLS && (agreeing as f64) < MIN_CODE_AGREEMENT * read as f64 {
+            return None;
+        }
+        Some(estimate)
     }
 
     /// ChArUco corners from one predicted board pose, re-predicted from the
@@ -782,12 +1101,14 @@ impl RigDetector {
                 );
             }
         } else {
-            // Markers too small to read back: only a pose resting on several
-            // decoded markers and many corners is trusted.
-            let refined_markers = seen.iter().filter(|m| m.refined).count();
-            if refined_markers < 2 || corners.len() < MIN_UNVERIFIED_CORNERS {
+            // Markers too small to read back as a whole: only a pose resting
+            // on many corners and placing several markers where they were
+            // decoded or read back is trusted (the chessboard's 180° twin
+            // fits every corner but puts markers on black squares).
+            let supporting = self.supporting_markers(gray, index, board, &estimate, seen);
+            if supporting < MIN_SUPPORTING_MARKERS || corners.len() < MIN_UNVERIFIED_CORNERS {
                 let reason = format!(
-                    "board too small to verify ({} corners, {refined_markers} refined markers)",
+                    "board too small to verify ({} corners, {supporting} markers where it puts them)",
                     corners.len()
                 );
                 return (
@@ -797,6 +1118,49 @@ impl RigDetector {
             }
         }
         (TargetOutcome::Pose(Box::new(estimate)), agreement)
+    }
+
+    /// How many board markers the pose puts where they are: decoded ones
+    /// (whole-pixel corners within a quarter of a square, refined ones
+    /// within the usual tolerance) and undecoded ones read back there.
+    fn supporting_markers(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        board: &CharucoSpec,
+        estimate: &PoseEstimate,
+        seen: &[&MarkerDetection],
+    ) -> usize {
+        let model = &self.targets[index];
+        let camera_from_board = estimate.camera_from_target.pose;
+        let decoded = seen
+            .iter()
+            .filter(|marker| {
+                let Some(corners) = model.corners_by_id.get(&marker.id) else {
+                    return false;
+                };
+                let Some(projected) = self.projected_marker(&camera_from_board, corners) else {
+                    return false;
+                };
+                let square_px =
+                    perimeter(&projected) / 4.0 * board.square_length_m / board.marker_length_m;
+                let tolerance = if marker.refined {
+                    self.params.lens.max_marker_disagreement_px()
+                } else {
+                    (0.25 * square_px).max(self.params.lens.max_marker_disagreement_px())
+                };
+                projected
+                    .iter()
+                    .zip(&marker.corners_px)
+                    .all(|(predicted, found)| (predicted - found).norm() <= tolerance)
+            })
+            .count();
+        let read_back = self
+            .recover_board_markers(gray, index, &camera_from_board, seen, EdgeFit::Skip)
+            .iter()
+            .filter(|found| !seen.iter().any(|marker| marker.id == found.id))
+            .count();
+        decoded + read_back
     }
 
     /// Reads every board marker where the pose puts it (those large enough to
@@ -832,9 +1196,9 @@ impl RigDetector {
             let Some(expected) = book.upright_bits(*id) else {
                 continue;
             };
-            if let Some((a, r)) = code_agreement(gray, &corners_px, &expected, bits, inverted) {
-                agreeing += a;
-                read += r;
+            if let Some(cells) = code_agreement(gray, &corners_px, &expected, bits, inverted) {
+                agreeing += cells.agreeing;
+                read += cells.read;
             }
         }
         Some((agreeing, read))
@@ -891,6 +1255,32 @@ impl RigDetector {
             corners.push(CharucoCorner { id, pixel: refined });
         }
         corners
+    }
+}
+
+/// Adds the board markers found where a pose puts them (decoded but not
+/// refined ones among them).
+fn merge_recovered(
+    markers: &mut Vec<MarkerDetection>,
+    target: usize,
+    is_board: bool,
+    recovered: Vec<MarkerDetection>,
+) {
+    // A posed board's whole-pixel markers come back placed by its pose;
+    // those it did not place where they were decoded (misreads) do not.
+    // Without a pose, lenient whole-pixel reads stay unconfirmed.
+    if is_board {
+        let posed = !recovered.is_empty();
+        markers.retain(|m| m.target != target || m.refined || !(posed || m.lenient));
+    }
+    for marker in recovered {
+        match markers
+            .iter_mut()
+            .find(|m| m.target == marker.target && m.id == marker.id)
+        {
+            Some(kept) => *kept = marker,
+            None => markers.push(marker),
+        }
     }
 }
 

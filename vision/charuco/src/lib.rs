@@ -24,8 +24,8 @@ mod pnp;
 mod saddle;
 
 pub use apriltags::{AprilTagSearch, TagCrop};
-pub use candidates::{find_quads, CandidateParams, Quad, ThresholdPass};
-pub use decode::{decode_quad, DecodedMarker, MarkerPolarity};
+pub use candidates::{add_quads, find_quads, CandidateParams, Quad, ThresholdPass};
+pub use decode::{code_agreement, decode_quad, CodeAgreement, DecodedMarker, MarkerPolarity};
 pub use detector::{
     CharucoCorner, DetectorParams, ImageDetections, LensKnowledge, MarkerDetection, RigDetector,
     TargetOutcome, TargetResult,
@@ -34,5 +34,8 @@ pub use dictionary::{draw_marker_cells, opencv_dictionary, CodeBook, CodeMatch};
 pub use edge_lines::{refine_corners, EdgeGeometry};
 pub use error::CharucoError;
 pub use gray_image::GrayImage;
-pub use pnp::{solve_pose, PointObservation, PoseEstimate, PoseRejection, PoseSolverParams};
+pub use pnp::{
+    solve_pose, solve_pose_candidates, PointObservation, PoseEstimate, PoseRejection,
+    PoseSolverParams,
+};
 pub use saddle::{refine_saddle, SaddleWindow};

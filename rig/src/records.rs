@@ -68,6 +68,11 @@ pub struct PoseRecord {
     /// RMS reprojection residual of the corners used, pixels.
     #[serde(default)]
     pub residual_px: f64,
+    /// The static cameras (`static = true`) whose pose fused over time
+    /// placed this pose, instead of this frame's view of the reference
+    /// alone; absent when none did.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fused_cameras: Vec<String>,
 }
 
 impl PoseRecord {
@@ -89,7 +94,14 @@ impl PoseRecord {
             covariance: (0..36).map(|i| covariance[(i / 6, i % 6)]).collect(),
             cameras,
             residual_px,
+            fused_cameras: Vec::new(),
         }
+    }
+
+    /// The record, noting the static cameras whose fused pose placed it.
+    pub fn with_fused_cameras(mut self, fused_cameras: Vec<String>) -> PoseRecord {
+        self.fused_cameras = fused_cameras;
+        self
     }
 
     /// The estimate this record holds, or `None` when the record is malformed

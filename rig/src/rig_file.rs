@@ -37,6 +37,10 @@ pub struct CameraEntry {
     pub name: String,
     /// Path of the intrinsics file, relative to the rig file.
     pub intrinsics: PathBuf,
+    /// The camera does not move: its pose in the reference frame is fused
+    /// over time (`static = true`; default false).
+    #[serde(rename = "static", default, skip_serializing_if = "std::ops::Not::not")]
+    pub static_camera: bool,
 }
 
 /// A `[[target]]` table, every kind's fields optional until validated.
@@ -232,6 +236,8 @@ pub struct CameraSpec {
     /// The intrinsics file, resolved against the rig file's folder.
     pub intrinsics_path: PathBuf,
     pub intrinsics: Intrinsics,
+    /// Declared static: its reference pose is fused over time.
+    pub static_camera: bool,
 }
 
 /// A validated rig.
@@ -307,6 +313,7 @@ impl Rig {
                 name: entry.name.clone(),
                 intrinsics_path,
                 intrinsics,
+                static_camera: entry.static_camera,
             });
         }
         let mut targets = Vec::new();

@@ -379,6 +379,7 @@ pub fn load_relations(path: &Path, rig: &Rig) -> Result<CameraRelations> {
             covariance: transform.covariance.clone(),
             cameras: Vec::new(),
             residual_px: 0.0,
+            fused_cameras: Vec::new(),
         };
         let Some(estimate) = record.estimate() else {
             bail!(

@@ -6,7 +6,10 @@ use geometry::{fuse_information_weighted, PoseWithCovariance};
 use opencv::core::Mat;
 use rig::{FrameRecord, PoseRecord, Rig};
 
+use std::collections::HashMap;
+
 use crate::camera_relations::CameraRelations;
+use crate::static_camera::{StaticCamera, StaticUpdate, BUMP_GATE};
 
 /// Failures that stop the tracker from being built.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +51,9 @@ pub struct CameraView {
     /// The cameras whose view of the reference board placed it: itself, or
     /// the cameras it is related to when it cannot see the board.
     pub placed_by: Vec<String>,
+    /// Placed by its own pose fused over time (a static camera), not by
+    /// this frame's view alone.
+    pub fused: bool,
 }
 
 /// The tracker's answer for one frame.
@@ -73,7 +79,21 @@ pub struct RigTracker {
     reference_index: usize,
     relations: CameraRelations,
     band: band_shape::BandTracker,
+    /// The fused pose of every camera the rig declares static.
+    static_cameras: HashMap<String, StaticCamera>,
+    /// Per static camera, the targets as it last placed them.
+    last_static_targets: HashMap<String, Vec<(usize, PoseWithCovariance)>>,
+    /// Per marker target, the RMS residuals of its first poses, until it is
+    /// judged (then `None`): markers stuck off the rig's geometry fit badly.
+    marker_fit: HashMap<usize, Option<Vec<f64>>>,
 }
+
+/// Poses of a marker target judged before saying its markers are off.
+const MARKER_FIT_FRAMES: usize = 3;
+/// Median RMS residual beyond which a marker target's markers are not where
+/// the rig says, px: edge-line corners fit to a few tenths, markers stuck
+/// 8 mm off leave 2–5 px.
+const MAX_MARKER_FIT_PX: f64 = 1.0;
 
 impl RigTracker {
     /// A tracker for every camera of the rig.
@@ -95,11 +115,19 @@ impl RigTracker {
             .position(|target| target.name == rig.reference)
             .unwrap_or_default();
         Ok(RigTracker {
-            rig,
             detectors,
             reference_index,
             relations: CameraRelations::default(),
             band: band_shape::BandTracker::default(),
+            static_cameras: rig
+                .cameras
+                .iter()
+                .filter(|camera| camera.static_camera)
+                .map(|camera| (camera.name.clone(), StaticCamera::default()))
+                .collect(),
+            last_static_targets: HashMap::new(),
+            marker_fit: HashMap::new(),
+            rig,
         })
     }
 
@@ -206,6 +234,7 @@ impl RigTracker {
                         detections,
                         reference_from_camera,
                         placed_by,
+                        fused: false,
                     });
                 }
                 Err(error) => warnings.push(FrameWarning {
@@ -216,7 +245,9 @@ impl RigTracker {
             }
         }
         self.learn_relations(&views);
+        self.fuse_static_cameras(&mut views, &mut warnings);
         self.place_unplaced_cameras(&mut views, &mut warnings);
+        self.judge_marker_fit(&views, &mut warnings);
         let mut record = self.compose_record(frame, stamp_secs, &views, &mut warnings);
         if let Some(band) = &self.rig.band {
             let band_camera = &self.rig.cameras[band.camera].name;
@@ -241,6 +272,120 @@ impl RigTracker {
             record,
             views,
             warnings,
+        }
+    }
+
+    /// Static cameras: a frame's board pose is fused with the earlier ones
+    /// (a contradiction is a bump: the fusion restarts from it); a frame
+    /// without one is placed by the fused pose unless every target it sees
+    /// moved at once (a bump while the board was unreadable).
+    fn fuse_static_cameras(&mut self, views: &mut [CameraView], warnings: &mut Vec<FrameWarning>) {
+        for view in views.iter_mut() {
+            let Some(fusion) = self.static_cameras.get_mut(&view.camera) else {
+                continue;
+            };
+            match view.reference_from_camera {
+                Some(measured) => {
+                    if let StaticUpdate::Bumped {
+                        mahalanobis_squared,
+                    } = fusion.update(measured)
+                    {
+                        warnings.push(FrameWarning {
+                            camera: Some(view.camera.clone()),
+                            target: None,
+                            message: format!(
+                                "static camera moved (its board pose is {mahalanobis_squared:.0} Mahalanobis² from the fused one): fusion restarted"
+                            ),
+                        });
+                    }
+                    if fusion.frames() > 1 {
+                        view.reference_from_camera = fusion.fused().copied();
+                        view.fused = true;
+                    }
+                }
+                None => {
+                    let Some(fused) = fusion.fused().copied() else {
+                        continue;
+                    };
+                    let moved = targets_moved_together(
+                        &fused,
+                        &view.detections,
+                        self.last_static_targets.get(&view.camera),
+                        self.reference_index,
+                    );
+                    if moved {
+                        fusion.restart();
+                        self.last_static_targets.remove(&view.camera);
+                        warnings.push(FrameWarning {
+                            camera: Some(view.camera.clone()),
+                            target: None,
+                            message: format!(
+                                "static camera moved (every target it sees moved at once) while {:?} is not readable: not placed until it is",
+                                self.rig.reference
+                            ),
+                        });
+                        continue;
+                    }
+                    view.reference_from_camera = Some(fused);
+                    view.placed_by = vec![view.camera.clone()];
+                    view.fused = true;
+                }
+            }
+            // The targets as this camera places them, for the next frame's
+            // check.
+            if let Some(reference_from_camera) = view.reference_from_camera {
+                let placed = placed_targets(
+                    &reference_from_camera,
+                    &view.detections,
+                    self.reference_index,
+                );
+                if !placed.is_empty() {
+                    self.last_static_targets.insert(view.camera.clone(), placed);
+                }
+            }
+        }
+    }
+
+    /// Says once per marker target when its first poses fit its markers
+    /// far worse than markers fit (they were stuck down off the rig's
+    /// geometry), naming the command that measures where they are.
+    fn judge_marker_fit(&mut self, views: &[CameraView], warnings: &mut Vec<FrameWarning>) {
+        for view in views {
+            for result in &view.detections.targets {
+                let spec = &self.rig.targets[result.target];
+                if spec.charuco().is_some() {
+                    continue;
+                }
+                let TargetOutcome::Pose(estimate) = &result.outcome else {
+                    continue;
+                };
+                let entry = self
+                    .marker_fit
+                    .entry(result.target)
+                    .or_insert_with(|| Some(Vec::new()));
+                let Some(residuals) = entry else {
+                    continue;
+                };
+                residuals.push(estimate.residual_px);
+                if residuals.len() < MARKER_FIT_FRAMES {
+                    continue;
+                }
+                residuals.sort_by(f64::total_cmp);
+                let median = residuals[residuals.len() / 2];
+                *entry = None;
+                if median > MAX_MARKER_FIT_PX {
+                    warnings.push(FrameWarning {
+                        camera: Some(view.camera.clone()),
+                        target: Some(spec.name.clone()),
+                        message: format!(
+                            "its markers fit the rig's geometry only to {median:.1} px RMS (well-placed markers fit to a few tenths): they are not where {} says; measure where they are with `benchvision survey --rig {} --input RECORDING --target {} --out surveyed_rig.toml`",
+                            self.rig.path.display(),
+                            self.rig.path.display(),
+                            spec.name
+                        ),
+                    });
+                }
+            }
         }
     }
 
@@ -290,12 +435,17 @@ impl RigTracker {
                     .iter()
                     .any(|target| matches!(target.outcome, TargetOutcome::Pose(_)));
                 if has_targets {
+                    let why = match &view.detections.targets[self.reference_index].outcome {
+                        TargetOutcome::Rejected(reason) => {
+                            format!("{:?} gave no pose ({reason})", self.rig.reference)
+                        }
+                        _ => format!("it does not see {:?}", self.rig.reference),
+                    };
                     warnings.push(FrameWarning {
                         camera: Some(view.camera.clone()),
                         target: None,
                         message: format!(
-                            "cannot be placed: it does not see {:?} and no relation to a camera that does is known yet",
-                            self.rig.reference
+                            "cannot be placed: {why} and no relation to a camera that does is known yet"
                         ),
                     });
                 }
@@ -321,13 +471,20 @@ impl RigTracker {
                     TargetOutcome::Pose(estimate) => estimate.residual_px,
                     _ => 0.0,
                 };
-                poses.push(PoseRecord::new(
-                    reference,
-                    &view.camera,
-                    reference_from_camera,
-                    view.placed_by.clone(),
-                    residual,
-                ));
+                poses.push(
+                    PoseRecord::new(
+                        reference,
+                        &view.camera,
+                        reference_from_camera,
+                        view.placed_by.clone(),
+                        residual,
+                    )
+                    .with_fused_cameras(if view.fused {
+                        vec![view.camera.clone()]
+                    } else {
+                        Vec::new()
+                    }),
+                );
             }
         }
         for (target_index, target) in self.rig.targets.iter().enumerate() {
@@ -356,7 +513,12 @@ impl RigTracker {
                 }
             }
             if let Some(record) = fuse_placed(reference, &target.name, &placed, warnings) {
-                poses.push(record);
+                let fused: Vec<String> = views
+                    .iter()
+                    .filter(|view| view.fused && record.cameras.contains(&view.camera))
+                    .map(|view| view.camera.clone())
+                    .collect();
+                poses.push(record.with_fused_cameras(fused));
             }
         }
         FrameRecord {
@@ -366,6 +528,53 @@ impl RigTracker {
             band: None,
         }
     }
+}
+
+/// Every target the camera posed this frame, in the reference frame.
+fn placed_targets(
+    reference_from_camera: &PoseWithCovariance,
+    detections: &ImageDetections,
+    reference_index: usize,
+) -> Vec<(usize, PoseWithCovariance)> {
+    detections
+        .targets
+        .iter()
+        .filter(|result| result.target != reference_index)
+        .filter_map(|result| match &result.outcome {
+            TargetOutcome::Pose(estimate) => Some((
+                result.target,
+                reference_from_camera.compose(&estimate.camera_from_target),
+            )),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Whether, placed by the fused camera pose, every target seen (two at
+/// least) is off where the camera last placed it: the camera moved, not
+/// all of them.
+fn targets_moved_together(
+    fused: &PoseWithCovariance,
+    detections: &ImageDetections,
+    last: Option<&Vec<(usize, PoseWithCovariance)>>,
+    reference_index: usize,
+) -> bool {
+    let Some(last) = last else {
+        return false;
+    };
+    let now = placed_targets(fused, detections, reference_index);
+    let compared: Vec<bool> = now
+        .iter()
+        .filter_map(|(target, pose)| {
+            let (_, before) = last.iter().find(|(index, _)| index == target)?;
+            let combined =
+                PoseWithCovariance::new(before.pose, before.covariance + pose.covariance);
+            geometry::nees(&pose.pose, &combined)
+                .ok()
+                .map(|distance| distance > BUMP_GATE)
+        })
+        .collect();
+    compared.len() >= 2 && compared.iter().all(|&moved| moved)
 }
 
 /// Mahalanobis distance² beyond which two cameras' estimates of one target

@@ -38,6 +38,7 @@ fn two_camera_rig(renderer: &SahrRenderer, dir: &std::path::Path) -> rig::Rig {
     file.cameras.push(rig::CameraEntry {
         name: "top".into(),
         intrinsics: "front.yaml".into(),
+        static_camera: false,
     });
     renderer
         .intrinsics()

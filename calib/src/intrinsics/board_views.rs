@@ -109,6 +109,7 @@ impl BoardViewDetector {
             name: CALIBRATING.into(),
             intrinsics_path: "(being calibrated)".into(),
             intrinsics,
+            static_camera: false,
         }];
         let params = DetectorParams {
             lens,

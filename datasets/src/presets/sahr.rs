@@ -690,9 +690,15 @@ impl SahrRenderer {
         self.camera.intrinsics()
     }
 
-    /// The camera model.
+    /// The camera model the frames are seen with.
     pub fn camera(&self) -> &CameraModel {
         &self.camera
+    }
+
+    /// The camera model the scene is rendered with (before any
+    /// [`SahrOptions::output_size`] downscaling).
+    pub fn render_camera(&self) -> &CameraModel {
+        &self.render_camera
     }
 
     /// The physical targets: those of `rig.toml`, except that misplaced

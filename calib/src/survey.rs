@@ -5,7 +5,7 @@
 
 use std::collections::BTreeMap;
 
-use charuco::{solve_pose, PointObservation, PoseSolverParams};
+use charuco::{solve_pose, solve_pose_candidates, PointObservation, PoseSolverParams};
 use geometry::{perturb, rigid_fit, skew, CameraModel, Pose, Tangent6};
 use nalgebra::{DMatrix, DVector, Matrix3, Point2, Point3, SMatrix};
 use rig::MarkerPlacement;
@@ -57,6 +57,19 @@ struct Observation {
     pixel: Point2<f64>,
 }
 
+/// The start of a view's pose from the nominal geometry: the unambiguous
+/// solution (`true`), or else the best of the planar solutions (`false`).
+fn start_pose(points: &[PointObservation], camera: &CameraModel) -> Option<(Pose, bool)> {
+    let params = PoseSolverParams::default();
+    match solve_pose(points, camera, &params) {
+        Ok(estimate) => Some((estimate.camera_from_target.pose, true)),
+        Err(_) => solve_pose_candidates(points, camera, &params)
+            .ok()?
+            .first()
+            .map(|(pose, _)| (*pose, false)),
+    }
+}
+
 /// Surveys the markers `nominal` describes from `views`.
 pub fn survey_markers(
     camera: &CameraModel,
@@ -73,6 +86,7 @@ pub fn survey_markers(
     // Views seeing at least two markers, each started from the nominal geometry.
     let mut camera_from_target = Vec::new();
     let mut observations = Vec::new();
+    let mut uncertain_views = Vec::new();
     for view in views {
         let seen: Vec<(usize, &[Point2<f64>; 4])> = view
             .markers
@@ -94,11 +108,17 @@ pub fn survey_markers(
                     )
                 })
                 .collect();
-        let Ok(estimate) = solve_pose(&start, camera, &PoseSolverParams::default()) else {
+        // Markers stuck down centimetres off a small square can leave the
+        // nominal pose ambiguous: the better solution starts the view, and
+        // the surveyed geometry decides it again below.
+        let Some((start_pose, certain)) = start_pose(&start, camera) else {
             continue;
         };
         let view_index = camera_from_target.len();
-        camera_from_target.push(estimate.camera_from_target.pose);
+        camera_from_target.push(start_pose);
+        if !certain {
+            uncertain_views.push(view_index);
+        }
         for (index, corners) in seen {
             for (corner, pixel) in corners_in_marker[index].iter().zip(corners.iter()) {
                 observations.push(Observation {
@@ -142,6 +162,40 @@ pub fn survey_markers(
         &mut target_from_marker,
         gauge,
     )?;
+    if !uncertain_views.is_empty() {
+        // Each uncertain view solved again on the surveyed geometry: kept
+        // (its pose replaced) where that is unambiguous, else dropped.
+        let mut dropped = Vec::new();
+        for &view in &uncertain_views {
+            let points: Vec<PointObservation> = observations
+                .iter()
+                .filter(|o| o.view == view)
+                .map(|o| PointObservation {
+                    point_in_target: target_from_marker[o.marker] * o.corner_in_marker,
+                    pixel: o.pixel,
+                })
+                .collect();
+            match solve_pose(&points, camera, &PoseSolverParams::default()) {
+                Ok(estimate) => camera_from_target[view] = estimate.camera_from_target.pose,
+                Err(_) => dropped.push(view),
+            }
+        }
+        observations.retain(|o| !dropped.contains(&o.view));
+        if camera_from_target.len() - dropped.len() < MIN_VIEWS {
+            return Err(CalibError::TooFewViews {
+                what: "views with two or more markers of the target and an unambiguous pose".into(),
+                found: camera_from_target.len() - dropped.len(),
+                needed: MIN_VIEWS,
+            });
+        }
+        adjust(
+            camera,
+            &observations,
+            &mut camera_from_target,
+            &mut target_from_marker,
+            gauge,
+        )?;
+    }
     let rms = rms_residual(
         camera,
         &observations,

@@ -159,6 +159,8 @@ pub struct CodeAgreement {
     pub agreeing: usize,
     /// Cells read.
     pub read: usize,
+    /// Inner (code) cells that read the other way.
+    pub inner_wrong: usize,
     /// Mean gray level of the cells read dark and of those read bright.
     pub dark_level: f64,
     pub bright_level: f64,
@@ -185,7 +187,7 @@ pub fn code_agreement(
     let homography = Homography::from_four_points(&unit_square, corners)?;
     let cells = read_cells(image, &homography, side, &CELL_SAMPLE_OFFSETS)?;
     let threshold = otsu_threshold(&cells)?;
-    let mut agreeing = 0;
+    let (mut agreeing, mut inner_wrong) = (0, 0);
     let (mut dark_sum, mut dark_count, mut bright_sum) = (0.0, 0usize, 0.0);
     for row in 0..side {
         for column in 0..side {
@@ -201,6 +203,8 @@ pub fn code_agreement(
             let expected_white = !on_border && expected[(row - 1) * bits + (column - 1)];
             if white == expected_white {
                 agreeing += 1;
+            } else if !on_border {
+                inner_wrong += 1;
             }
         }
     }
@@ -208,6 +212,7 @@ pub fn code_agreement(
     Some(CodeAgreement {
         agreeing,
         read,
+        inner_wrong,
         dark_level: dark_sum / dark_count.max(1) as f64,
         bright_level: bright_sum / (read - dark_count).max(1) as f64,
     })

@@ -3,6 +3,7 @@
 //! corners from the board's own model, and one joint pose per target.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use geometry::CameraModel;
 use nalgebra::{Point2, Point3};
@@ -136,6 +137,38 @@ enum EdgeFit {
     Skip,
 }
 
+/// Fruitless rescue searches in a row after which a camera (one that does
+/// not see the board at all, say) tries only every `RESCUE_BACKOFF_PERIOD`th
+/// frame.
+const MAX_FRUITLESS_RESCUES: usize = 5;
+const RESCUE_BACKOFF_PERIOD: usize = 4;
+
+/// How the rescue search has fared in this camera's recent frames.
+#[derive(Debug, Default)]
+struct RescueHistory {
+    /// Rescues in a row that posed no board (reset by any posed board).
+    fruitless: AtomicUsize,
+    /// Frames that would have been rescued while backing off.
+    skipped: AtomicUsize,
+}
+
+impl RescueHistory {
+    fn worth_trying(&self) -> bool {
+        if self.fruitless.load(Ordering::Relaxed) < MAX_FRUITLESS_RESCUES {
+            return true;
+        }
+        self.skipped.fetch_add(1, Ordering::Relaxed) % RESCUE_BACKOFF_PERIOD == 0
+    }
+
+    fn record(&self, posed: bool) {
+        if posed {
+            self.fruitless.store(0, Ordering::Relaxed);
+        } else {
+            self.fruitless.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
 /// A rig marker found in the image.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarkerDetection {
@@ -253,6 +286,7 @@ pub struct RigDetector {
     /// (rig dictionary index, id) → target index.
     owner: HashMap<(usize, u32), usize>,
     params: DetectorParams,
+    rescues: RescueHistory,
 }
 
 impl RigDetector {
@@ -319,6 +353,7 @@ impl RigDetector {
             targets,
             owner,
             params,
+            rescues: RescueHistory::default(),
         })
     }
 
@@ -363,7 +398,11 @@ impl RigDetector {
             })
             .map(|result| result.target)
             .collect();
-        if rescue.is_empty() || quads.is_empty() || unposed_boards.is_empty() {
+        if unposed_boards.is_empty() {
+            self.rescues.fruitless.store(0, Ordering::Relaxed);
+            return Ok(detections);
+        }
+        if rescue.is_empty() || quads.is_empty() || !self.rescues.worth_trying() {
             return Ok(detections);
         }
         // A board left unposed: its markers may be too small or faint for
@@ -387,16 +426,20 @@ impl RigDetector {
             })
             .collect();
         if decoded.is_empty() {
+            self.rescues.record(false);
             return Ok(detections);
         }
         let (markers, _, unrefined) = self.refine_markers(&gray, decoded);
         detections.markers.extend(markers);
         detections.unrefined_markers += unrefined;
+        let mut posed = false;
         for index in unposed_boards {
             let (result, recovered) = self.solve_target(&gray, index, &detections.markers);
+            posed |= matches!(result.outcome, TargetOutcome::Pose(_));
             detections.targets[index] = result;
             merge_recovered(&mut detections.markers, index, true, recovered);
         }
+        self.rescues.record(posed);
         Ok(detections)
     }
 
@@ -869,8 +912,11 @@ impl RigDetector {
             let Some(read) = code_agreement(gray, &corners_px, &expected, bits, inverted) else {
                 continue;
             };
+            // Its code must be the nearest to what is read, as in a strict
+            // decode: a neighbouring marker's code differs in a few cells.
             if decoded.is_none()
-                && (read.agreeing as f64) < MIN_RECOVERED_AGREEMENT * read.read as f64
+                && ((read.agreeing as f64) < MIN_RECOVERED_AGREEMENT * read.read as f64
+                    || read.inner_wrong > book.max_bit_errors() as usize)
             {
                 continue;
             }
@@ -1121,8 +1167,9 @@ impl RigDetector {
     }
 
     /// How many board markers the pose puts where they are: decoded ones
-    /// (whole-pixel corners within a quarter of a square, refined ones
-    /// within the usual tolerance) and undecoded ones read back there.
+    /// read strictly (whole-pixel corners within a quarter of a square,
+    /// refined ones within the usual tolerance) and undecoded or leniently
+    /// read ones read back there.
     fn supporting_markers(
         &self,
         gray: &GrayImage,
@@ -1133,8 +1180,11 @@ impl RigDetector {
     ) -> usize {
         let model = &self.targets[index];
         let camera_from_board = estimate.camera_from_target.pose;
+        // A lenient read may be the misread the pose was grown from: it
+        // cannot vouch for it.
         let decoded = seen
             .iter()
+            .filter(|marker| !marker.lenient)
             .filter(|marker| {
                 let Some(corners) = model.corners_by_id.get(&marker.id) else {
                     return false;
@@ -1155,10 +1205,11 @@ impl RigDetector {
                     .all(|(predicted, found)| (predicted - found).norm() <= tolerance)
             })
             .count();
+        let strict: Vec<&MarkerDetection> = seen.iter().copied().filter(|m| !m.lenient).collect();
         let read_back = self
-            .recover_board_markers(gray, index, &camera_from_board, seen, EdgeFit::Skip)
+            .recover_board_markers(gray, index, &camera_from_board, &strict, EdgeFit::Skip)
             .iter()
-            .filter(|found| !seen.iter().any(|marker| marker.id == found.id))
+            .filter(|found| !strict.iter().any(|marker| marker.id == found.id))
             .count();
         decoded + read_back
     }

@@ -157,7 +157,9 @@ impl RescueHistory {
         if self.fruitless.load(Ordering::Relaxed) < MAX_FRUITLESS_RESCUES {
             return true;
         }
-        self.skipped.fetch_add(1, Ordering::Relaxed) % RESCUE_BACKOFF_PERIOD == 0
+        self.skipped
+            .fetch_add(1, Ordering::Relaxed)
+            .is_multiple_of(RESCUE_BACKOFF_PERIOD)
     }
 
     fn record(&self, posed: bool) {

@@ -72,6 +72,8 @@ const MAX_SADDLE_SHIFT_SQUARES: f64 = 0.2;
 const MIN_RECOVERED_AGREEMENT: f64 = 0.9;
 /// Markers with smaller cells are not read back at a predicted place, px.
 const MIN_RECOVERED_CELL_PX: f64 = 1.2;
+/// Markers tried one by one as predictors when all together fail.
+const MAX_SINGLE_MARKER_PREDICTORS: usize = 6;
 /// A board pose from marker corners alone must fit them this well (RMS,
 /// px): edge-line corners are good to a few tenths.
 const MAX_MARKER_POSE_RESIDUAL_PX: f64 = 1.0;
@@ -785,11 +787,9 @@ impl RigDetector {
         // periodic chessboard.
         let mut best: Option<(f64, Vec<CharucoCorner>, TargetOutcome)> = None;
         let mut fallback: Option<(Vec<CharucoCorner>, TargetOutcome)> = None;
-        for (camera_from_board, _) in predictors
-            .iter()
-            .filter(|(_, rms_px)| *rms_px <= MAX_PREDICTOR_RMS_PX)
-        {
-            let corners = self.grow_charuco_corners(gray, board, camera_from_board, &marker_points);
+        let mut try_predictor = |camera_from_board: &geometry::Pose,
+                                 points: &[PointObservation]| {
+            let corners = self.grow_charuco_corners(gray, board, camera_from_board, points);
             let (outcome, agreement) =
                 self.verified_board_pose(gray, index, board, &corners, &seen);
             match outcome {
@@ -797,6 +797,7 @@ impl RigDetector {
                     if best.as_ref().is_none_or(|(score, _, _)| agreement > *score) {
                         best = Some((agreement, corners, outcome));
                     }
+                    true
                 }
                 _ => {
                     if fallback
@@ -805,6 +806,43 @@ impl RigDetector {
                     {
                         fallback = Some((corners, outcome));
                     }
+                    false
+                }
+            }
+        };
+        let mut verified = false;
+        for (camera_from_board, _) in predictors
+            .iter()
+            .filter(|(_, rms_px)| *rms_px <= MAX_PREDICTOR_RMS_PX)
+        {
+            verified |= try_predictor(camera_from_board, &marker_points);
+        }
+        // All markers together predicted no verified board: one of them may
+        // be a misread. Each marker alone (both of its planar poses), strict
+        // reads and large markers first, predicts from its own corners.
+        if !verified && seen.len() > 1 {
+            let mut singles: Vec<&MarkerDetection> = seen.clone();
+            singles.sort_by(|a, b| {
+                (a.lenient, -perimeter(&a.corners_px))
+                    .partial_cmp(&(b.lenient, -perimeter(&b.corners_px)))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            });
+            for marker in singles.into_iter().take(MAX_SINGLE_MARKER_PREDICTORS) {
+                let points: Vec<PointObservation> = marker_points
+                    .iter()
+                    .zip(seen.iter().flat_map(|m| std::iter::repeat_n(m.id, 4)))
+                    .filter(|(_, id)| *id == marker.id)
+                    .map(|(point, _)| *point)
+                    .collect();
+                let Ok(poses) = solve_pose_candidates(&points, &self.camera, &predictor_solver)
+                else {
+                    continue;
+                };
+                for (camera_from_board, _) in &poses {
+                    verified |= try_predictor(camera_from_board, &points);
+                }
+                if verified {
+                    break;
                 }
             }
         }

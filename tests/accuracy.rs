@@ -19,29 +19,8 @@ fn track_and_score(
     truth: &std::path::Path,
 ) -> ScoreReport {
     let poses = scene.join("poses.jsonl");
-    let output = benchvision(&[
-        "track",
-        "--rig",
-        &text(rig),
-        "--input",
-        &format!("front={}", text(frames)),
-        "--out",
-        &text(&poses),
-    ]);
-    assert!(output.status.success(), "track failed: {}", stderr(&output));
-    let json = scene.join("score.json");
-    let output = benchvision(&[
-        "score",
-        "--truth",
-        &text(truth),
-        "--poses",
-        &text(&poses),
-        "--json",
-        &text(&json),
-    ]);
-    assert!(output.status.success(), "score failed: {}", stderr(&output));
-    eprintln!("{}", common::stdout(&output));
-    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    common::track_front(rig, frames, &poses);
+    common::score(truth, &poses, &scene.join("score.json"))
 }
 
 /// Per-scene bars; adds the scene's (Σ NEES, frames) per target to `nees`

@@ -12,29 +12,12 @@ use datasets::score::ScoreReport;
 
 fn track_and_score(scene: &std::path::Path) -> ScoreReport {
     let poses = scene.join("poses.jsonl");
-    let output = benchvision(&[
-        "track",
-        "--rig",
-        &text(&scene.join("rig.toml")),
-        "--input",
-        &format!("front={}", text(&scene.join("frames"))),
-        "--out",
-        &text(&poses),
-    ]);
-    assert!(output.status.success(), "track failed: {}", stderr(&output));
-    let json = scene.join("score.json");
-    let output = benchvision(&[
-        "score",
-        "--truth",
-        &text(&scene.join("truth.jsonl")),
-        "--poses",
-        &text(&poses),
-        "--json",
-        &text(&json),
-    ]);
-    assert!(output.status.success(), "score failed: {}", stderr(&output));
-    eprintln!("{}", common::stdout(&output));
-    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    common::track_front(&scene.join("rig.toml"), &scene.join("frames"), &poses);
+    common::score(
+        &scene.join("truth.jsonl"),
+        &poses,
+        &scene.join("score.json"),
+    )
 }
 
 #[test]

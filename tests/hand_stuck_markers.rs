@@ -12,29 +12,13 @@ use datasets::score::ScoreReport;
 
 fn track(scene: &std::path::Path, rig: &std::path::Path, name: &str) -> (String, ScoreReport) {
     let poses = scene.join(format!("{name}.jsonl"));
-    let output = benchvision(&[
-        "track",
-        "--rig",
-        &text(rig),
-        "--input",
-        &format!("front={}", text(&scene.join("frames"))),
-        "--out",
-        &text(&poses),
-    ]);
-    assert!(output.status.success(), "track failed: {}", stderr(&output));
-    let json = scene.join(format!("{name}_score.json"));
-    let scored = benchvision(&[
-        "score",
-        "--truth",
-        &text(&scene.join("truth.jsonl")),
-        "--poses",
-        &text(&poses),
-        "--json",
-        &text(&json),
-    ]);
-    assert!(scored.status.success(), "score failed: {}", stderr(&scored));
-    let report = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    (stderr(&output), report)
+    let messages = common::track_front(rig, &scene.join("frames"), &poses);
+    let report = common::score(
+        &scene.join("truth.jsonl"),
+        &poses,
+        &scene.join(format!("{name}_score.json")),
+    );
+    (messages, report)
 }
 
 #[test]

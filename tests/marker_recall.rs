@@ -15,6 +15,7 @@ mod common;
 use std::collections::{BTreeMap, BTreeSet};
 
 use charuco::{DetectorParams, RigDetector};
+use common::mat_of;
 use common::opencv_reference::opencv_rig_markers;
 use datasets::presets::sahr::{downscale_area, downscaled_intrinsics};
 use datasets::{SahrOptions, SahrRenderer};
@@ -78,14 +79,6 @@ impl Degradation {
             }
         }
     }
-}
-
-fn mat_of(image: &image::GrayImage) -> Mat {
-    let (width, height) = image.dimensions();
-    Mat::new_rows_cols_with_data(height as i32, width as i32, image.as_raw())
-        .unwrap()
-        .try_clone()
-        .unwrap()
 }
 
 /// The scene's rig with the intrinsics of a camera read out at `size`.

@@ -87,3 +87,46 @@ pub fn json_lines(path: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 pub mod opencv_reference;
+
+/// `benchvision track` of a front camera's `frames` with `rig` into
+/// `poses`; asserts success and returns what it said on stderr.
+pub fn track_front(rig: &Path, frames: &Path, poses: &Path) -> String {
+    let output = benchvision(&[
+        "track",
+        "--rig",
+        &text(rig),
+        "--input",
+        &format!("front={}", text(frames)),
+        "--out",
+        &text(poses),
+    ]);
+    assert!(output.status.success(), "track failed: {}", stderr(&output));
+    stderr(&output)
+}
+
+/// `benchvision score` of `poses` against `truth` (the table printed to
+/// stderr, the report written to `json` and returned).
+pub fn score(truth: &Path, poses: &Path, json: &Path) -> datasets::score::ScoreReport {
+    let output = benchvision(&[
+        "score",
+        "--truth",
+        &text(truth),
+        "--poses",
+        &text(poses),
+        "--json",
+        &text(json),
+    ]);
+    assert!(output.status.success(), "score failed: {}", stderr(&output));
+    eprintln!("{}", stdout(&output));
+    serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap()
+}
+
+/// An 8-bit gray image as an OpenCV matrix (a copy).
+pub fn mat_of(image: &image::GrayImage) -> opencv::core::Mat {
+    use opencv::prelude::*;
+    let (width, height) = image.dimensions();
+    opencv::core::Mat::new_rows_cols_with_data(height as i32, width as i32, image.as_raw())
+        .unwrap()
+        .try_clone()
+        .unwrap()
+}

@@ -9,33 +9,14 @@
 use charuco::DetectorParams;
 use datasets::presets::sahr::downscale_area;
 use datasets::render::render;
-use datasets::scene::Scene;
 use datasets::{RayMap, SahrOptions, SahrRenderer, ViewRanges};
 use geometry::{Pose, Tangent6};
-use opencv::core::Mat;
-use opencv::prelude::*;
 use tracking::RigTracker;
 
+mod common;
+use common::{mat_of, without};
+
 const SIZE: (u32, u32) = (1280, 720);
-
-fn mat_of(image: &image::GrayImage) -> Mat {
-    let (width, height) = image.dimensions();
-    Mat::new_rows_cols_with_data(height as i32, width as i32, image.as_raw())
-        .unwrap()
-        .try_clone()
-        .unwrap()
-}
-
-fn without(scene: &Scene, target: &str) -> Scene {
-    Scene {
-        objects: scene
-            .objects
-            .iter()
-            .filter(|object| object.carries.as_deref() != Some(target))
-            .cloned()
-            .collect(),
-    }
-}
 
 fn rig_of(renderer: &SahrRenderer, dir: &std::path::Path, static_camera: bool) -> rig::Rig {
     let mut file = renderer.rig_file().unwrap();

@@ -5,32 +5,14 @@
 
 use charuco::DetectorParams;
 use datasets::render::render;
-use datasets::scene::Scene;
 use datasets::{RayMap, SahrOptions, SahrRenderer, ViewRanges};
 use geometry::Pose;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
 use opencv::core::Mat;
-use opencv::prelude::*;
 use tracking::RigTracker;
 
-fn mat_of(image: &image::GrayImage) -> Mat {
-    let (width, height) = image.dimensions();
-    Mat::new_rows_cols_with_data(height as i32, width as i32, image.as_raw())
-        .unwrap()
-        .try_clone()
-        .unwrap()
-}
-
-fn without(scene: &Scene, target: &str) -> Scene {
-    Scene {
-        objects: scene
-            .objects
-            .iter()
-            .filter(|object| object.carries.as_deref() != Some(target))
-            .cloned()
-            .collect(),
-    }
-}
+mod common;
+use common::{mat_of, without};
 
 /// The rig of the renderer with a second camera `top` of the same intrinsics.
 fn two_camera_rig(renderer: &SahrRenderer, dir: &std::path::Path) -> rig::Rig {

@@ -148,7 +148,8 @@ const RESCUE_BACKOFF_PERIOD: usize = 4;
 /// How the rescue search has fared in this camera's recent frames.
 #[derive(Debug, Default)]
 struct RescueHistory {
-    /// Rescues in a row that posed no board (reset by any posed board).
+    /// Rescues in a row that posed no board (reset by any posed board,
+    /// with or without a rescue).
     fruitless: AtomicUsize,
     /// Frames that would have been rescued while backing off.
     skipped: AtomicUsize,
@@ -274,6 +275,32 @@ struct TargetModel {
     corners_by_id: HashMap<u32, [Point3<f64>; 4]>,
 }
 
+impl TargetModel {
+    /// The corners of `markers` (of this target) paired with where the
+    /// target frame has them.
+    fn marker_observations<'a>(
+        &self,
+        markers: impl IntoIterator<Item = &'a MarkerDetection>,
+    ) -> Vec<PointObservation> {
+        markers
+            .into_iter()
+            .filter_map(|marker| {
+                let corners = self.corners_by_id.get(&marker.id)?;
+                Some(
+                    corners
+                        .iter()
+                        .zip(marker.corners_px)
+                        .map(|(point_in_target, pixel)| PointObservation {
+                            point_in_target: *point_in_target,
+                            pixel,
+                        }),
+                )
+            })
+            .flatten()
+            .collect()
+    }
+}
+
 /// A detector for one camera of a rig, built once and reused per frame.
 pub struct RigDetector {
     camera_name: String,
@@ -397,13 +424,12 @@ impl RigDetector {
             .targets
             .iter()
             .filter(|result| {
-                self.targets[result.target].spec.charuco().is_some()
-                    && !matches!(result.outcome, TargetOutcome::Pose(_))
+                self.is_board(result.target) && !matches!(result.outcome, TargetOutcome::Pose(_))
             })
             .map(|result| result.target)
             .collect();
         if unposed_boards.is_empty() {
-            self.rescues.fruitless.store(0, Ordering::Relaxed);
+            self.rescues.record(true);
             return Ok(detections);
         }
         if rescue.is_empty() || quads.is_empty() || !self.rescues.worth_trying() {
@@ -725,23 +751,7 @@ impl RigDetector {
         if seen.is_empty() {
             return (result, Vec::new());
         }
-        let marker_points: Vec<PointObservation> = seen
-            .iter()
-            .flat_map(|marker| {
-                let corners = model
-                    .corners_by_id
-                    .get(&marker.id)
-                    .copied()
-                    .unwrap_or_default();
-                corners
-                    .into_iter()
-                    .zip(marker.corners_px)
-                    .map(|(point_in_target, pixel)| PointObservation {
-                        point_in_target,
-                        pixel,
-                    })
-            })
-            .collect();
+        let marker_points = model.marker_observations(seen.iter().copied());
         let Some(board) = model.spec.charuco() else {
             result.outcome = if seen.len() < MIN_MARKERS_PER_TARGET {
                 TargetOutcome::Rejected(PoseRejection::TooFewPoints {
@@ -823,17 +833,12 @@ impl RigDetector {
         if !verified && seen.len() > 1 {
             let mut singles: Vec<&MarkerDetection> = seen.clone();
             singles.sort_by(|a, b| {
-                (a.lenient, -perimeter(&a.corners_px))
-                    .partial_cmp(&(b.lenient, -perimeter(&b.corners_px)))
-                    .unwrap_or(std::cmp::Ordering::Equal)
+                a.lenient
+                    .cmp(&b.lenient)
+                    .then(perimeter(&b.corners_px).total_cmp(&perimeter(&a.corners_px)))
             });
             for marker in singles.into_iter().take(MAX_SINGLE_MARKER_PREDICTORS) {
-                let points: Vec<PointObservation> = marker_points
-                    .iter()
-                    .zip(seen.iter().flat_map(|m| std::iter::repeat_n(m.id, 4)))
-                    .filter(|(_, id)| *id == marker.id)
-                    .map(|(point, _)| *point)
-                    .collect();
+                let points = model.marker_observations([marker]);
                 let Ok(poses) = solve_pose_candidates(&points, &self.camera, &predictor_solver)
                 else {
                     continue;
@@ -1031,23 +1036,12 @@ impl RigDetector {
             min_points: 4 * MIN_MARKERS_PER_TARGET,
             ..self.params.solver
         };
-        let points =
-            |markers: &[&MarkerDetection]| -> Vec<PointObservation> {
-                markers
-                    .iter()
-                    .filter_map(|marker| {
-                        let corners = model.corners_by_id.get(&marker.id)?;
-                        Some(corners.iter().zip(&marker.corners_px).map(
-                            |(point_in_target, pixel)| PointObservation {
-                                point_in_target: *point_in_target,
-                                pixel: *pixel,
-                            },
-                        ))
-                    })
-                    .flatten()
-                    .collect()
-            };
-        let first = solve_pose(&points(&refined), &self.camera, &solver).ok()?;
+        let first = solve_pose(
+            &model.marker_observations(refined.iter().copied()),
+            &self.camera,
+            &solver,
+        )
+        .ok()?;
         // More markers where the first pose puts them: a wider base.
         let recovered = self.recover_board_markers(
             gray,
@@ -1059,7 +1053,12 @@ impl RigDetector {
         let mut all = refined.clone();
         all.extend(recovered.iter().filter(|m| m.refined));
         let estimate = if all.len() > refined.len() {
-            solve_pose(&points(&all), &self.camera, &solver).ok()?
+            solve_pose(
+                &model.marker_observations(all.iter().copied()),
+                &self.camera,
+                &solver,
+            )
+            .ok()?
         } else {
             first
         };
@@ -1273,12 +1272,9 @@ impl RigDetector {
         let inverted = self.params.polarity == MarkerPolarity::WhiteOnBlack;
         let (mut agreeing, mut read) = (0, 0);
         for (id, corners) in &model.corners_by_id {
-            let projected: Option<Vec<Point2<f64>>> = corners
-                .iter()
-                .map(|corner| self.camera.project(&(camera_from_board * corner)))
-                .collect();
-            let Some(projected) = projected else { continue };
-            let corners_px = [projected[0], projected[1], projected[2], projected[3]];
+            let Some(corners_px) = self.projected_marker(&camera_from_board, corners) else {
+                continue;
+            };
             if perimeter(&corners_px) / 4.0 < MIN_VERIFIED_CELL_PX * (bits + 2) as f64
                 || !corners_px.iter().all(|c| gray.contains(c.x, c.y, 2.0))
             {

@@ -16,6 +16,7 @@ use crate::apriltags::{
     border_levels, tag_crops, AprilTagReader, AprilTagSearch, FoundTag, TagCrop,
 };
 use crate::candidates::{add_quads, find_quads, CandidateParams, Quad};
+use crate::chess_lattice::{board_placements, dark_share_of_white_squares, faces_camera};
 use crate::decode::{code_agreement, decode_quad, DecodedMarker, MarkerPolarity};
 use crate::dictionary::CodeBook;
 use crate::edge_lines::{refine_corners, EdgeGeometry};
@@ -77,6 +78,13 @@ const MAX_SINGLE_MARKER_PREDICTORS: usize = 6;
 /// A board pose from marker corners alone must fit them this well (RMS,
 /// px): edge-line corners are good to a few tenths.
 const MAX_MARKER_POSE_RESIDUAL_PX: f64 = 1.0;
+/// A board placed by its chessboard alone must show this share of its
+/// corners as saddles where the pose puts them.
+const MIN_LATTICE_CORNER_SHARE: f64 = 0.6;
+/// Of the samples over a ChArUco board's white squares, at least this share
+/// is dark (its markers are about three-quarters black; a plain
+/// chessboard's white squares give none).
+const MIN_MARKER_DARK_SHARE: f64 = 0.3;
 
 /// How well the camera model is known: board poses are checked against it.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -318,6 +326,9 @@ pub struct RigDetector {
     owner: HashMap<(usize, u32), usize>,
     params: DetectorParams,
     rescues: RescueHistory,
+    /// How the chessboard-only search has fared (a camera that never sees
+    /// the board backs off).
+    lattice_searches: RescueHistory,
 }
 
 impl RigDetector {
@@ -385,6 +396,7 @@ impl RigDetector {
             owner,
             params,
             rescues: RescueHistory::default(),
+            lattice_searches: RescueHistory::default(),
         })
     }
 
@@ -419,28 +431,53 @@ impl RigDetector {
             find_quads(&gray_mat, &self.params.candidates)?
         };
         let mut detections = self.detect_in_quads(&gray, &quads)?;
-        let rescue = &self.params.candidates.rescue_passes;
-        let unposed_boards: Vec<usize> = detections
+        if self.unposed_boards(&detections).is_empty() {
+            self.rescues.record(true);
+            self.lattice_searches.record(true);
+            return Ok(detections);
+        }
+        self.rescue_boards(&gray_mat, &gray, &mut quads, &mut detections)?;
+        let unposed = self.unposed_boards(&detections);
+        if !unposed.is_empty() && self.lattice_searches.worth_trying() {
+            let mut posed = false;
+            for index in unposed {
+                posed |= self.place_board_by_lattice(&gray_mat, &gray, index, &mut detections)?;
+            }
+            self.lattice_searches.record(posed);
+        }
+        Ok(detections)
+    }
+
+    /// The rig's ChArUco boards that got no pose.
+    fn unposed_boards(&self, detections: &ImageDetections) -> Vec<usize> {
+        detections
             .targets
             .iter()
             .filter(|result| {
                 self.is_board(result.target) && !matches!(result.outcome, TargetOutcome::Pose(_))
             })
             .map(|result| result.target)
-            .collect();
-        if unposed_boards.is_empty() {
-            self.rescues.record(true);
-            return Ok(detections);
-        }
+            .collect()
+    }
+
+    /// A board left unposed: its markers may be too small or faint for the
+    /// first thresholds. Finer ones add candidates; only the new ones are
+    /// read, and only the unposed boards are solved again.
+    fn rescue_boards(
+        &self,
+        gray_mat: &Mat,
+        gray: &GrayImage,
+        quads: &mut Vec<Quad>,
+        detections: &mut ImageDetections,
+    ) -> Result<(), CharucoError> {
+        let rescue = &self.params.candidates.rescue_passes;
         if rescue.is_empty() || quads.is_empty() || !self.rescues.worth_trying() {
-            return Ok(detections);
+            return Ok(());
         }
-        // A board left unposed: its markers may be too small or faint for
-        // the first thresholds. Finer ones add candidates; only the new
-        // ones are read, and only the unposed boards are solved again.
+        let unposed_boards = self.unposed_boards(detections);
         let first_new = quads.len();
-        add_quads(&gray_mat, &self.params.candidates, rescue, &mut quads)?;
-        let (decoded, _) = self.read_candidates(&gray, &quads[first_new..]);
+        add_quads(gray_mat, &self.params.candidates, rescue, quads)?;
+        let (decoded, _) = self.read_candidates(gray, &quads[first_new..]);
         let decoded: Vec<DecodedMarker> = decoded
             .into_iter()
             .filter(|marker| {
@@ -457,20 +494,131 @@ impl RigDetector {
             .collect();
         if decoded.is_empty() {
             self.rescues.record(false);
-            return Ok(detections);
+            return Ok(());
         }
-        let (markers, _, unrefined) = self.refine_markers(&gray, decoded);
+        let (markers, _, unrefined) = self.refine_markers(gray, decoded);
         detections.markers.extend(markers);
         detections.unrefined_markers += unrefined;
         let mut posed = false;
         for index in unposed_boards {
-            let (result, recovered) = self.solve_target(&gray, index, &detections.markers);
+            let (result, recovered) = self.solve_target(gray, index, &detections.markers);
             posed |= matches!(result.outcome, TargetOutcome::Pose(_));
             detections.targets[index] = result;
             merge_recovered(&mut detections.markers, index, true, recovered);
         }
         self.rescues.record(posed);
-        Ok(detections)
+        Ok(())
+    }
+
+    /// Board `index`, still unposed, found by its chessboard alone (its
+    /// markers unreadable): each placement its black squares' lattice allows
+    /// predicts the saddles, and only a single verified one is kept (two
+    /// would be an ambiguity, not a pose). True when it posed the board.
+    fn place_board_by_lattice(
+        &self,
+        gray_mat: &Mat,
+        gray: &GrayImage,
+        index: usize,
+        detections: &mut ImageDetections,
+    ) -> Result<bool, CharucoError> {
+        let Some(board) = self.targets[index].spec.charuco() else {
+            return Ok(false);
+        };
+        let placements = board_placements(gray_mat, board)?;
+        let seen: Vec<&MarkerDetection> = detections
+            .markers
+            .iter()
+            .filter(|m| m.target == index)
+            .collect();
+        let predictor_solver = PoseSolverParams {
+            min_points: MIN_CHARUCO_CORNERS,
+            ..self.params.solver
+        };
+        let mut verified: Vec<(PoseEstimate, Vec<CharucoCorner>)> = Vec::new();
+        for placement in &placements {
+            let Ok(poses) =
+                solve_pose_candidates(&placement.square_corners, &self.camera, &predictor_solver)
+            else {
+                continue;
+            };
+            let Some((camera_from_board, _)) = poses.first() else {
+                continue;
+            };
+            if !faces_camera(camera_from_board) {
+                continue;
+            }
+            let corners = self.grow_charuco_corners(gray, board, camera_from_board, &[]);
+            if let Some(estimate) = self.verified_lattice_pose(gray, index, board, &corners, &seen)
+            {
+                verified.push((estimate, corners));
+            }
+        }
+        if verified.len() != 1 {
+            return Ok(false);
+        }
+        let Some((estimate, corners)) = verified.pop() else {
+            return Ok(false);
+        };
+        let recovered = self.recover_board_markers(
+            gray,
+            index,
+            &estimate.camera_from_target.pose,
+            &seen,
+            EdgeFit::Skip,
+        );
+        let markers_seen = seen.len();
+        detections.targets[index] = TargetResult {
+            target: index,
+            markers_seen,
+            charuco_corners: corners,
+            outcome: TargetOutcome::Pose(Box::new(estimate)),
+        };
+        merge_recovered(&mut detections.markers, index, true, recovered);
+        Ok(true)
+    }
+
+    /// A board pose from the saddles a lattice placement predicted, for a
+    /// board whose markers could not vouch for it: nearly every corner found
+    /// and fitted as tightly as a verified board's, the board's printed face
+    /// towards the camera, its white squares holding markers (not a plain
+    /// chessboard), and any marker or code that is readable agreeing.
+    fn verified_lattice_pose(
+        &self,
+        gray: &GrayImage,
+        index: usize,
+        board: &CharucoSpec,
+        corners: &[CharucoCorner],
+        seen: &[&MarkerDetection],
+    ) -> Option<PoseEstimate> {
+        let min_corners = (MIN_LATTICE_CORNER_SHARE * f64::from(board.corner_count())).ceil();
+        if (corners.len() as f64) < min_corners.max(MIN_UNVERIFIED_CORNERS as f64) {
+            return None;
+        }
+        let solver = PoseSolverParams {
+            min_points: MIN_CHARUCO_CORNERS,
+            ..self.params.solver
+        };
+        let estimate =
+            solve_pose(&corner_observations(board, corners), &self.camera, &solver).ok()?;
+        let camera_from_board = estimate.camera_from_target.pose;
+        if estimate.residual_px > self.params.lens.max_charuco_residual_px()
+            || !faces_camera(&camera_from_board)
+        {
+            return None;
+        }
+        let model = &self.targets[index];
+        if marker_disagreement(&self.camera, &estimate, seen, &model.corners_by_id)
+            .is_some_and(|worst_px| worst_px > self.params.lens.max_marker_disagreement_px())
+        {
+            return None;
+        }
+        let (agreeing, read) = self.board_code_agreement(gray, index, &estimate)?;
+        if read >= MIN_VERIFIED_CELLS && (agreeing as f64) < MIN_CODE_AGREEMENT * read as f64 {
+            return None;
+        }
+        let dark_share =
+            dark_share_of_white_squares(gray, &self.camera, board, &camera_from_board)?;
+        (dark_share >= MIN_MARKER_DARK_SHARE).then_some(estimate)
     }
 
     fn is_board(&self, index: usize) -> bool {
@@ -1018,9 +1166,12 @@ impl RigDetector {
     /// A board pose from the corners of its refined markers alone (decoded
     /// ones, then those found where that pose puts them), for a board whose
     /// chessboard corners are too few or too small to verify. Never from
-    /// one marker (its pose flips); the pose must fit the corners as
-    /// markers fit and, where the cells are large enough, read the board's
-    /// codes.
+    /// one marker (its pose flips), nor from markers all in one row or
+    /// column of the board (its tilt about that line is barely held: on
+    /// caliscope's real session, two markers of a board cut by the image
+    /// edge put it 29 mm from where three other cameras saw it, σ 2.5 mm);
+    /// the pose must fit the corners as markers fit and, where the cells are
+    /// large enough, read the board's codes.
     fn board_pose_from_markers(
         &self,
         gray: &GrayImage,
@@ -1028,6 +1179,7 @@ impl RigDetector {
         seen: &[&MarkerDetection],
     ) -> Option<PoseEstimate> {
         let model = &self.targets[index];
+        let board = model.spec.charuco()?;
         let refined: Vec<&MarkerDetection> = seen.iter().copied().filter(|m| m.refined).collect();
         if refined.len() < MIN_MARKERS_PER_TARGET {
             return None;
@@ -1062,7 +1214,8 @@ impl RigDetector {
         } else {
             first
         };
-        if estimate.residual_px > MAX_MARKER_POSE_RESIDUAL_PX {
+        if estimate.residual_px > MAX_MARKER_POSE_RESIDUAL_PX || !spans_board_both_ways(board, &all)
+        {
             return None;
         }
         if estimate.outliers > 0 && estimate.inliers < 4 * MIN_MARKERS_PER_TARGET + 4 {
@@ -1369,6 +1522,27 @@ fn merge_recovered(
             None => markers.push(marker),
         }
     }
+}
+
+/// True when `markers` of `board` lie in more than one of its rows and more
+/// than one of its columns.
+fn spans_board_both_ways(board: &CharucoSpec, markers: &[&MarkerDetection]) -> bool {
+    let squares = board.marker_squares();
+    let places: Vec<(u32, u32)> = markers
+        .iter()
+        .filter_map(|marker| {
+            squares
+                .iter()
+                .find(|(id, _, _)| *id == marker.id)
+                .map(|&(_, column, row)| (column, row))
+        })
+        .collect();
+    let differ = |pick: fn(&(u32, u32)) -> u32| {
+        places
+            .first()
+            .is_some_and(|first| places.iter().any(|place| pick(place) != pick(first)))
+    };
+    differ(|place| place.0) && differ(|place| place.1)
 }
 
 /// The largest distance between a refined board marker corner and its

@@ -12,6 +12,7 @@
 
 mod apriltags;
 mod candidates;
+mod chess_lattice;
 mod cv_adapter;
 mod decode;
 mod detector;

@@ -181,6 +181,9 @@ struct BoardView {
     world_from_board: Pose,
     corners: usize,
     residual_px: f64,
+    /// σ of the board origin from the pose's covariance, mm (`None` for
+    /// OpenCV's poses, which have none).
+    origin_sigma_mm: Option<f64>,
 }
 
 /// Linear-interpolated percentile (numpy's default), `q` in [0, 1].
@@ -286,6 +289,14 @@ fn our_views(
                             world_from_board: world_from_camera * estimate.camera_from_target.pose,
                             corners: board.charuco_corners.len(),
                             residual_px: estimate.residual_px,
+                            origin_sigma_mm: Some(
+                                1e3 * estimate
+                                    .camera_from_target
+                                    .covariance
+                                    .fixed_view::<3, 3>(0, 0)
+                                    .trace()
+                                    .sqrt(),
+                            ),
                         },
                     );
                 }
@@ -311,6 +322,46 @@ fn our_views(
         views.push(camera_views);
     }
     views
+}
+
+/// The `count` most disagreeing camera pairs: sync index, cameras, origin
+/// disagreement, and each pose's corners and origin σ (is the worst pair a
+/// wrong pose, or an uncertain one?).
+fn worst_pairs(views: &[BTreeMap<usize, BoardView>], count: usize) -> String {
+    let mut pairs = Vec::new();
+    for a in 0..CAMERAS {
+        for b in a + 1..CAMERAS {
+            for (index, view_a) in &views[a] {
+                let Some(view_b) = views[b].get(index) else {
+                    continue;
+                };
+                let origin_mm = 1000.0
+                    * (view_a.world_from_board.translation.vector
+                        - view_b.world_from_board.translation.vector)
+                        .norm();
+                pairs.push((origin_mm, *index, a, b, view_a, view_b));
+            }
+        }
+    }
+    pairs.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let sigma = |view: &BoardView| {
+        view.origin_sigma_mm
+            .map_or("-".to_string(), |sigma| format!("{sigma:.1}"))
+    };
+    pairs
+        .iter()
+        .take(count)
+        .map(|(origin_mm, index, a, b, view_a, view_b)| {
+            format!(
+                "sync {index} cam_{a}-cam_{b}: {origin_mm:.1} mm ({} / {} corners, σ {} / {} mm)",
+                view_a.corners,
+                view_b.corners,
+                sigma(view_a),
+                sigma(view_b)
+            )
+        })
+        .collect::<Vec<_>>()
+        .join("; ")
 }
 
 /// Pair statistics per camera pair: which camera dominates the disagreement.
@@ -373,6 +424,7 @@ fn board_poses_of_four_cameras_agree_in_caliscopes_world() {
         "ours: board origin disagreement, mm: {} (README, OpenCV 4.6 SUBPIX: median 5.0, p90 11.5, max 25.7)",
         summary(&agreement.origin_mm)
     );
+    eprintln!("ours: worst pairs: {}", worst_pairs(&views, 5));
     eprintln!(
         "ours: board rotation disagreement, deg: {} (README, OpenCV 4.6 SUBPIX: median 1.08, p90 2.12)",
         summary(&agreement.rotation_deg)
@@ -389,6 +441,7 @@ fn board_poses_of_four_cameras_agree_in_caliscopes_world() {
         summary(&reference_agreement.origin_mm),
         summary(&reference_agreement.rotation_deg)
     );
+    eprintln!("OpenCV 4.6: worst pairs: {}", worst_pairs(&reference, 5));
     eprintln!("OpenCV 4.6: per camera pair: {}", per_pair(&reference));
     for k in 0..CAMERAS {
         eprintln!(
@@ -415,6 +468,22 @@ fn board_poses_of_four_cameras_agree_in_caliscopes_world() {
     if median.is_nan() || median > MAX_MEDIAN_ORIGIN_MM {
         failures.push(format!(
             "median board-origin disagreement {median:.3} mm > {MAX_MEDIAN_ORIGIN_MM} mm"
+        ));
+    }
+    // Every pose we give, including those OpenCV gives none for, agrees at
+    // least as well as OpenCV's worst: no pose far off the others.
+    let (worst, opencv_worst) = (
+        agreement.origin_mm.last().copied().unwrap_or(f64::NAN),
+        reference_agreement
+            .origin_mm
+            .last()
+            .copied()
+            .unwrap_or(f64::NAN),
+    );
+    if !(worst <= opencv_worst) {
+        failures.push(format!(
+            "worst board-origin disagreement {worst:.1} mm > OpenCV's {opencv_worst:.1} mm: {}",
+            worst_pairs(&views, 3)
         ));
     }
     assert!(failures.is_empty(), "{}", failures.join("; "));
@@ -517,6 +586,7 @@ fn opencv_views(
                     world_from_board: world_from_camera * camera_from_board,
                     corners: charuco_ids.len(),
                     residual_px: 0.0,
+                    origin_sigma_mm: None,
                 },
             );
         }

@@ -480,7 +480,7 @@ fn board_poses_of_four_cameras_agree_in_caliscopes_world() {
             .copied()
             .unwrap_or(f64::NAN),
     );
-    if !(worst <= opencv_worst) {
+    if worst.is_nan() || worst > opencv_worst {
         failures.push(format!(
             "worst board-origin disagreement {worst:.1} mm > OpenCV's {opencv_worst:.1} mm: {}",
             worst_pairs(&views, 3)

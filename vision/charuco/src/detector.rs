@@ -78,6 +78,17 @@ const MAX_SINGLE_MARKER_PREDICTORS: usize = 6;
 /// A board pose from marker corners alone must fit them this well (RMS,
 /// px): edge-line corners are good to a few tenths.
 const MAX_MARKER_POSE_RESIDUAL_PX: f64 = 1.0;
+/// Board poses this far apart (rotation, rad; translation, share of the
+/// distance) are different answers, not one answer measured twice.
+const DISTINCT_POSE_RAD: f64 = 0.035;
+const DISTINCT_POSE_SHARE: f64 = 0.02;
+/// A rival hypothesis with this share of the accepted one's corners,
+/// fitting them less than this many times worse, makes a board whose codes
+/// cannot be read ambiguous (true poses fit their saddles to ~0.1 px, a
+/// flip's forced saddles to 0.4–0.7 px; far 540p and 720p frames of a
+/// planar flip fitted 0.46–0.49 px against the truth's 0.62–0.67 px).
+const RIVAL_CORNER_SHARE: f64 = 0.8;
+const RIVAL_RESIDUAL_RATIO: f64 = 1.5;
 /// A board placed by its chessboard alone must show this share of its
 /// corners as saddles where the pose puts them.
 const MIN_LATTICE_CORNER_SHARE: f64 = 0.6;
@@ -535,22 +546,40 @@ impl RigDetector {
             ..self.params.solver
         };
         let mut verified: Vec<(PoseEstimate, Vec<CharucoCorner>)> = Vec::new();
+        let mut grown: Vec<CornerFit> = Vec::new();
         for placement in &placements {
             let Ok(poses) =
                 solve_pose_candidates(&placement.square_corners, &self.camera, &predictor_solver)
             else {
                 continue;
             };
-            let Some((camera_from_board, _)) = poses.first() else {
-                continue;
-            };
-            if !faces_camera(camera_from_board) {
-                continue;
+            // Both planar flips: a far board's squares barely tell them
+            // apart, its saddles do.
+            for (camera_from_board, _) in &poses {
+                if !faces_camera(camera_from_board) {
+                    continue;
+                }
+                let corners = self.grow_charuco_corners(gray, board, camera_from_board, &[]);
+                grown.extend(self.corner_fit(board, &corners));
+                if let Some(estimate) =
+                    self.verified_lattice_pose(gray, index, board, &corners, &seen)
+                {
+                    verified.push((estimate, corners));
+                }
             }
-            let corners = self.grow_charuco_corners(gray, board, camera_from_board, &[]);
-            if let Some(estimate) = self.verified_lattice_pose(gray, index, board, &corners, &seen)
-            {
-                verified.push((estimate, corners));
+        }
+        // The same pose verified from two starts is one answer.
+        if let Some((first, _)) = verified.first() {
+            let first_pose = first.camera_from_target.pose;
+            if verified.iter().all(|(other, _)| {
+                other
+                    .camera_from_target
+                    .pose
+                    .rotation
+                    .angle_to(&first_pose.rotation)
+                    <= DISTINCT_POSE_RAD
+            }) {
+                verified.truncate(1);
             }
         }
         if verified.len() != 1 {
@@ -559,6 +588,9 @@ impl RigDetector {
         let Some((estimate, corners)) = verified.pop() else {
             return Ok(false);
         };
+        if rival_ratio(&estimate, corners.len(), &grown).is_some() {
+            return Ok(false);
+        }
         let recovered = self.recover_board_markers(
             gray,
             index,
@@ -943,17 +975,22 @@ impl RigDetector {
         // whose marker codes agree best wins. Choosing by corner count alone
         // can prefer a wrong hypothesis that lands on saddles of the
         // periodic chessboard.
-        let mut best: Option<(f64, Vec<CharucoCorner>, TargetOutcome)> = None;
+        let mut best: Option<(f64, Vec<CharucoCorner>, TargetOutcome, bool)> = None;
         let mut fallback: Option<(Vec<CharucoCorner>, TargetOutcome)> = None;
+        let mut grown: Vec<CornerFit> = Vec::new();
         let mut try_predictor = |camera_from_board: &geometry::Pose,
                                  points: &[PointObservation]| {
             let corners = self.grow_charuco_corners(gray, board, camera_from_board, points);
-            let (outcome, agreement) =
+            grown.extend(self.corner_fit(board, &corners));
+            let (outcome, agreement, codes_read) =
                 self.verified_board_pose(gray, index, board, &corners, &seen);
             match outcome {
                 TargetOutcome::Pose(_) => {
-                    if best.as_ref().is_none_or(|(score, _, _)| agreement > *score) {
-                        best = Some((agreement, corners, outcome));
+                    if best
+                        .as_ref()
+                        .is_none_or(|(score, _, _, _)| agreement > *score)
+                    {
+                        best = Some((agreement, corners, outcome, codes_read));
                     }
                     true
                 }
@@ -1000,7 +1037,19 @@ impl RigDetector {
             }
         }
         let (corners, outcome) = match (best, fallback) {
-            (Some((_, corners, outcome)), _) => (corners, outcome),
+            // Codes too small to read cannot tell a planar flip from the
+            // true pose: a rival grown as far and fitting nearly as well
+            // makes the board ambiguous.
+            (Some((_, corners, TargetOutcome::Pose(estimate), false)), _) => {
+                match rival_ratio(&estimate, corners.len(), &grown) {
+                    Some(ratio) => (
+                        corners,
+                        TargetOutcome::Rejected(PoseRejection::Ambiguous { ratio }),
+                    ),
+                    None => (corners, TargetOutcome::Pose(estimate)),
+                }
+            }
+            (Some((_, corners, outcome, _)), _) => (corners, outcome),
             (None, Some(rejected)) => rejected,
             (None, None) => (
                 Vec::new(),
@@ -1235,6 +1284,25 @@ impl RigDetector {
         Some(estimate)
     }
 
+    /// `corners` fitted on their own (no verification), for comparing
+    /// hypotheses.
+    fn corner_fit(&self, board: &CharucoSpec, corners: &[CharucoCorner]) -> Option<CornerFit> {
+        let solver = PoseSolverParams {
+            min_points: MIN_CHARUCO_CORNERS,
+            ..self.params.solver
+        };
+        let (pose, residual_px) =
+            solve_pose_candidates(&corner_observations(board, corners), &self.camera, &solver)
+                .ok()?
+                .into_iter()
+                .next()?;
+        Some(CornerFit {
+            pose,
+            corners: corners.len(),
+            residual_px,
+        })
+    }
+
     /// ChArUco corners from one predicted board pose, re-predicted from the
     /// corners found so far until no more are found: corners far from the
     /// decoded markers may lie beyond the first prediction's reach.
@@ -1283,7 +1351,7 @@ impl RigDetector {
         board: &CharucoSpec,
         corners: &[CharucoCorner],
         seen: &[&MarkerDetection],
-    ) -> (TargetOutcome, f64) {
+    ) -> (TargetOutcome, f64, bool) {
         let model = &self.targets[index];
         let observations = corner_observations(board, corners);
         let solver = PoseSolverParams {
@@ -1292,7 +1360,7 @@ impl RigDetector {
         };
         let estimate = match solve_pose(&observations, &self.camera, &solver) {
             Ok(estimate) => estimate,
-            Err(rejection) => return (TargetOutcome::Rejected(rejection), 0.0),
+            Err(rejection) => return (TargetOutcome::Rejected(rejection), 0.0, false),
         };
         // The chessboard is periodic: a pose grown from a misread marker can
         // sit on saddles one square off. The markers the board pose came
@@ -1307,6 +1375,7 @@ impl RigDetector {
                 return (
                     TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
                     0.0,
+                    false,
                 );
             }
         }
@@ -1318,6 +1387,7 @@ impl RigDetector {
             return (
                 TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
                 0.0,
+                false,
             );
         }
         let (agreeing, read) = self
@@ -1336,6 +1406,7 @@ impl RigDetector {
                 return (
                     TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
                     agreement,
+                    true,
                 );
             }
         } else {
@@ -1352,10 +1423,15 @@ impl RigDetector {
                 return (
                     TargetOutcome::Rejected(PoseRejection::Degenerate { reason }),
                     0.0,
+                    false,
                 );
             }
         }
-        (TargetOutcome::Pose(Box::new(estimate)), agreement)
+        (
+            TargetOutcome::Pose(Box::new(estimate)),
+            agreement,
+            read >= MIN_VERIFIED_CELLS,
+        )
     }
 
     /// How many board markers the pose puts where they are: decoded ones
@@ -1522,6 +1598,33 @@ fn merge_recovered(
             None => markers.push(marker),
         }
     }
+}
+
+/// A grown set of ChArUco corners fitted on its own: the pose, how many
+/// corners, their RMS residual (px).
+#[derive(Debug, Clone, Copy)]
+struct CornerFit {
+    pose: geometry::Pose,
+    corners: usize,
+    residual_px: f64,
+}
+
+/// A distinct board pose (a planar flip, or a square off) that another
+/// hypothesis grew nearly as many corners for, fitting them nearly as well
+/// as the accepted `estimate` fits its `corners`: how much worse it fits.
+fn rival_ratio(estimate: &PoseEstimate, corners: usize, grown: &[CornerFit]) -> Option<f64> {
+    let pose = estimate.camera_from_target.pose;
+    grown
+        .iter()
+        .filter(|fit| {
+            fit.pose.rotation.angle_to(&pose.rotation) > DISTINCT_POSE_RAD
+                || (fit.pose.translation.vector - pose.translation.vector).norm()
+                    > DISTINCT_POSE_SHARE * pose.translation.vector.norm()
+        })
+        .filter(|fit| fit.corners as f64 >= RIVAL_CORNER_SHARE * corners as f64)
+        .map(|fit| fit.residual_px / estimate.residual_px.max(1e-12))
+        .filter(|ratio| *ratio < RIVAL_RESIDUAL_RATIO)
+        .min_by(f64::total_cmp)
 }
 
 /// True when `markers` of `board` lie in more than one of its rows and more

@@ -21,15 +21,26 @@ use rig::CharucoLayout;
 const SCENES: [(u64, bool, [u64; 2]); 2] = [(9100, false, [11, 25]), (9101, true, [3, 14])];
 
 fn far_720p_renderer(seed: u64, distortion: bool) -> SahrRenderer {
+    renderer_at(seed, distortion, (1280, 720), Some((1.6, 1.8)))
+}
+
+/// The scenes of the resolution table: `render --preset sahr --frames 40
+/// --layout opencv --resolution WxH [--distance 1.6:1.8] [--distortion]`.
+fn renderer_at(
+    seed: u64,
+    distortion: bool,
+    size: (u32, u32),
+    distance_m: Option<(f64, f64)>,
+) -> SahrRenderer {
     let defaults = SahrOptions::default();
     let options = SahrOptions {
         frames: 40,
         seed,
         distortion,
         layout: CharucoLayout::OpenCv,
-        output_size: Some((1280, 720)),
+        output_size: Some(size),
         view: ViewRanges {
-            distance_m: (1.6, 1.8),
+            distance_m: distance_m.unwrap_or(defaults.view.distance_m),
             ..defaults.view
         },
         ..defaults
@@ -170,4 +181,42 @@ fn a_plain_chessboard_of_the_boards_size_is_not_the_board() {
         !matches!(detected.targets[board].outcome, TargetOutcome::Pose(_)),
         "a plain chessboard was taken for the ChArUco board"
     );
+}
+
+#[test]
+fn a_far_board_whose_markers_fit_its_planar_flip_is_never_placed_flipped() {
+    // Frames of the resolution table's second set of seeds whose grown
+    // corners once fitted the flip better (0.46–0.49 px) than the truth
+    // (0.62–0.67 px): the camera 88° turned and 2.2 m off, and 7° and
+    // 217 mm off.
+    let cases = [
+        (9301u64, true, (960, 540), Some((1.6, 1.8)), 15u64),
+        (9310, false, (1280, 720), None, 13),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (seed, distortion, size, distance, frame) in cases {
+        let renderer = renderer_at(seed, distortion, size, distance);
+        let scene_dir = dir.path().join(seed.to_string());
+        std::fs::create_dir_all(&scene_dir).unwrap();
+        let rig = rig_of(&renderer, &scene_dir);
+        let board = rig.targets.iter().position(|t| t.name == "table").unwrap();
+        let detector = RigDetector::new(&rig, "front", DetectorParams::default()).unwrap();
+        let rendered = renderer.render_frame(frame).unwrap();
+        let detected = detector.detect(&mat_of(&rendered.image)).unwrap();
+        let front_from_table_truth = rendered.setup.table_from_front.inverse();
+        match &detected.targets[board].outcome {
+            TargetOutcome::Pose(estimate) => {
+                let (translation_mm, rotation_deg) =
+                    pose_error(&estimate.camera_from_target.pose, &front_from_table_truth);
+                eprintln!("seed {seed} frame {frame}: {translation_mm:.2} mm, {rotation_deg:.3}°");
+                assert!(
+                    translation_mm < 3.0 && rotation_deg < 0.3,
+                    "seed {seed} frame {frame}: the board is {translation_mm:.1} mm and {rotation_deg:.1}° off"
+                );
+            }
+            // Refusing is right where the answer would be wrong; these
+            // frames are placed today (by the chessboard).
+            other => panic!("seed {seed} frame {frame}: board not placed ({other:?})"),
+        }
+    }
 }

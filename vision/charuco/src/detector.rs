@@ -977,11 +977,13 @@ impl RigDetector {
         // periodic chessboard.
         let mut best: Option<(f64, Vec<CharucoCorner>, TargetOutcome, bool)> = None;
         let mut fallback: Option<(Vec<CharucoCorner>, TargetOutcome)> = None;
-        let mut grown: Vec<CornerFit> = Vec::new();
+        // Every hypothesis's corners, fitted only if the codes cannot say
+        // which one is right.
+        let mut grown: Vec<Vec<CharucoCorner>> = Vec::new();
         let mut try_predictor = |camera_from_board: &geometry::Pose,
                                  points: &[PointObservation]| {
             let corners = self.grow_charuco_corners(gray, board, camera_from_board, points);
-            grown.extend(self.corner_fit(board, &corners));
+            grown.push(corners.clone());
             let (outcome, agreement, codes_read) =
                 self.verified_board_pose(gray, index, board, &corners, &seen);
             match outcome {
@@ -1041,7 +1043,11 @@ impl RigDetector {
             // true pose: a rival grown as far and fitting nearly as well
             // makes the board ambiguous.
             (Some((_, corners, TargetOutcome::Pose(estimate), false)), _) => {
-                match rival_ratio(&estimate, corners.len(), &grown) {
+                let fits: Vec<CornerFit> = grown
+                    .iter()
+                    .filter_map(|grown_corners| self.corner_fit(board, grown_corners))
+                    .collect();
+                match rival_ratio(&estimate, corners.len(), &fits) {
                     Some(ratio) => (
                         corners,
                         TargetOutcome::Rejected(PoseRejection::Ambiguous { ratio }),

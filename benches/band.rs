@@ -42,6 +42,11 @@ fn spec() -> rig::BandSpec {
             peg("E", 0.08, -0.08),
         ],
         target: None,
+        // The benchmark's band board: markers of 40 mm round a 0.40 m square.
+        board_area: rig::BoardArea {
+            min_in_board: Point2::new(-0.22, -0.22),
+            max_in_board: Point2::new(0.22, 0.22),
+        },
     }
 }
 

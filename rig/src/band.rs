@@ -72,6 +72,54 @@ pub struct BandSpec {
     pub pegs: Vec<Peg>,
     /// Indices into `pegs`, in cyclic order.
     pub target: Option<Vec<usize>>,
+    /// Where a band can be: the board's markers and pegs.
+    pub board_area: BoardArea,
+}
+
+/// The rectangle of the band board's x–y plane its markers and pegs span:
+/// a band-coloured loop outside it is not the band.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoardArea {
+    pub min_in_board: Point2<f64>,
+    pub max_in_board: Point2<f64>,
+}
+
+impl BoardArea {
+    /// The rectangle round `points`.
+    pub fn around(points: impl IntoIterator<Item = Point2<f64>>) -> Option<BoardArea> {
+        points.into_iter().fold(None, |area, point| {
+            Some(match area {
+                None => BoardArea {
+                    min_in_board: point,
+                    max_in_board: point,
+                },
+                Some(BoardArea {
+                    min_in_board,
+                    max_in_board,
+                }) => BoardArea {
+                    min_in_board: Point2::new(
+                        min_in_board.x.min(point.x),
+                        min_in_board.y.min(point.y),
+                    ),
+                    max_in_board: Point2::new(
+                        max_in_board.x.max(point.x),
+                        max_in_board.y.max(point.y),
+                    ),
+                },
+            })
+        })
+    }
+
+    /// How far `point` lies outside the rectangle, metres (0 inside).
+    pub fn distance_outside(&self, point: &Point2<f64>) -> f64 {
+        let dx = (self.min_in_board.x - point.x)
+            .max(point.x - self.max_in_board.x)
+            .max(0.0);
+        let dy = (self.min_in_board.y - point.y)
+            .max(point.y - self.max_in_board.y)
+            .max(0.0);
+        dx.hypot(dy)
+    }
 }
 
 impl BandSpec {
@@ -189,6 +237,22 @@ impl BandSpec {
                 Some(indices)
             }
         };
+        // The markers' corners and the pegs' discs.
+        let corners = targets[board]
+            .markers()
+            .into_iter()
+            .flat_map(|marker| marker.corners_in_target)
+            .map(|corner| Point2::new(corner.x, corner.y));
+        let discs = pegs.iter().flat_map(|peg| {
+            [(-1.0, -1.0), (1.0, 1.0)]
+                .map(|(sx, sy)| peg.centre_in_board + nalgebra::Vector2::new(sx, sy) * peg.radius_m)
+        });
+        let Some(board_area) = BoardArea::around(corners.chain(discs)) else {
+            return Err(invalid(format!(
+                "board {:?} has no markers and the band no pegs: nothing says where the band can be",
+                entry.board
+            )));
+        };
         Ok(BandSpec {
             board,
             camera,
@@ -197,6 +261,7 @@ impl BandSpec {
             colour,
             pegs,
             target,
+            board_area,
         })
     }
 }

@@ -20,7 +20,7 @@ mod records;
 mod rig_file;
 mod target;
 
-pub use band::{BandEntry, BandSpec, HsvRange, Peg, PegEntry};
+pub use band::{BandEntry, BandSpec, BoardArea, HsvRange, Peg, PegEntry};
 pub use dictionary::{Dictionary, DictionaryKind, KALIBR_APRILGRID};
 pub use error::RigError;
 pub use gripper_tips::{GripperTip, GripperTips, GripperTipsRecord};

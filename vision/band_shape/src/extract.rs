@@ -10,6 +10,7 @@ use opencv::prelude::*;
 use rig::BandSpec;
 
 use crate::hidden::{blank_hidden, HiddenDisc};
+use crate::plausibility::{implausible_band, PegCheck};
 use crate::ClosedLoop;
 
 /// Spacing of the reported centreline, metres (the contract allows 5 mm).
@@ -126,8 +127,8 @@ fn ring_in_mask(
         Point::new(0, 0),
     )
     .map_err(opencv("findContours"))?;
-    // The band is a ring: an outer outline with a hole. Take the largest.
-    let mut best: Option<(f64, usize, usize)> = None;
+    // The band is a ring: an outer outline with a hole (its largest).
+    let mut rings: Vec<(f64, usize, usize)> = Vec::new();
     for (index, links) in hierarchy.iter().enumerate() {
         let (first_child, parent) = (links[2], links[3]);
         if parent >= 0 || first_child < 0 {
@@ -135,7 +136,6 @@ fn ring_in_mask(
         }
         let outer = contours.get(index).map_err(opencv("contour"))?;
         let area = imgproc::contour_area(&outer, false).map_err(opencv("contourArea"))?;
-        // The largest hole of this outline.
         let mut hole = first_child as usize;
         let mut hole_area = 0.0;
         let mut child = first_child;
@@ -148,20 +148,11 @@ fn ring_in_mask(
             }
             child = hierarchy.get(child as usize).map_err(opencv("hierarchy"))?[0];
         }
-        if best.is_none_or(|(kept, _, _)| area > kept) {
-            best = Some((area, index, hole));
-        }
+        rings.push((area, index, hole));
     }
     let image_pixels = f64::from(mask.rows() * mask.cols());
-    let Some((area, outer_index, hole_index)) =
-        best.filter(|(area, _, _)| *area > MIN_RING_AREA_SHARE * image_pixels)
-    else {
-        return Ok(BandOutcome::Lost {
-            reason: "no closed ring of band colour in view (hidden, broken or out of the image)"
-                .into(),
-        });
-    };
-    let _ = area;
+    rings.retain(|(area, _, _)| *area > MIN_RING_AREA_SHARE * image_pixels);
+    rings.sort_by(|a, b| b.0.total_cmp(&a.0));
     let plane = |contour: Vector<Point>| -> Vec<Point2<f64>> {
         contour
             .iter()
@@ -175,17 +166,41 @@ fn ring_in_mask(
             })
             .collect()
     };
-    let outer =
-        ClosedLoop::counter_clockwise(plane(contours.get(outer_index).map_err(opencv("contour"))?));
-    let inner =
-        ClosedLoop::counter_clockwise(plane(contours.get(hole_index).map_err(opencv("contour"))?));
-    if outer.len() < 8 || inner.len() < 8 {
-        return Ok(BandOutcome::Lost {
-            reason: "band ring too small to measure".into(),
-        });
-    }
     let footprint_m = pixel_footprint_m(camera, board_from_camera, band.height_m);
-    Ok(centreline_between(&outer, &inner, footprint_m))
+    // The largest ring that can be the band: band-coloured clutter beside
+    // the board may be larger.
+    let mut first_refusal: Option<String> = None;
+    for (_, outer_index, hole_index) in rings {
+        let outer = ClosedLoop::counter_clockwise(plane(
+            contours.get(outer_index).map_err(opencv("contour"))?,
+        ));
+        let inner = ClosedLoop::counter_clockwise(plane(
+            contours.get(hole_index).map_err(opencv("contour"))?,
+        ));
+        if outer.len() < 8 || inner.len() < 8 {
+            continue;
+        }
+        let found = centreline_between(&outer, &inner, footprint_m);
+        let refusal = match &found {
+            // A ring bridged by dilation cuts the corners round pegs: only
+            // the band's followed edges are checked against the pegs.
+            BandOutcome::Tracked(estimate) => {
+                implausible_band(&estimate.centreline, band, PegCheck::Around)
+            }
+            BandOutcome::Lost { reason } => Some(reason.clone()),
+        };
+        match refusal {
+            None => return Ok(found),
+            Some(reason) => {
+                first_refusal.get_or_insert(reason);
+            }
+        }
+    }
+    Ok(BandOutcome::Lost {
+        reason: first_refusal.unwrap_or_else(|| {
+            "no closed ring of band colour in view (hidden, broken or out of the image)".into()
+        }),
+    })
 }
 
 /// Band-coloured pixels: the union of the rig's HSV ranges, closed by one

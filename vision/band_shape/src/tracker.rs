@@ -14,6 +14,7 @@ use crate::extract::{
     colour_mask, extract_from_mask, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
 };
 use crate::hidden::HiddenDisc;
+use crate::plausibility::{implausible_band, PegCheck};
 use crate::taut_bridge::{taut_bridge, Obstacle};
 use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 
@@ -55,15 +56,18 @@ impl BandTracker {
         // One colour mask a frame, for following and finding alike.
         let mask = &colour_mask(image, band)?;
         let outcome = match &self.prior {
-            Some(prior) => match follow(
-                prior,
-                mask,
-                camera,
-                board_from_camera,
+            Some(prior) => match plausible(
+                follow(
+                    prior,
+                    mask,
+                    camera,
+                    board_from_camera,
+                    band,
+                    hidden,
+                    SEARCH_RADIUS_M,
+                )?,
                 band,
-                hidden,
-                SEARCH_RADIUS_M,
-            )? {
+            ) {
                 tracked @ BandOutcome::Tracked(_) => tracked,
                 // The band may have jumped: look for the whole ring.
                 lost => match self.find(mask, camera, board_from_camera, band, hidden)? {
@@ -73,6 +77,7 @@ impl BandTracker {
             },
             None => self.find(mask, camera, board_from_camera, band, hidden)?,
         };
+        let outcome = plausible(outcome, band);
         self.prior = match &outcome {
             BandOutcome::Tracked(estimate) => Some(estimate.centreline.clone()),
             BandOutcome::Lost { .. } => None,
@@ -114,6 +119,20 @@ impl BandTracker {
             }
         }
         Ok(BandOutcome::Tracked(found))
+    }
+}
+
+/// `outcome`, unless its loop cannot be the band (off the board, round no
+/// peg, through one): then lost, saying why.
+fn plausible(outcome: BandOutcome, band: &BandSpec) -> BandOutcome {
+    match &outcome {
+        BandOutcome::Tracked(estimate) => {
+            match implausible_band(&estimate.centreline, band, PegCheck::AroundNotThrough) {
+                Some(reason) => BandOutcome::Lost { reason },
+                None => outcome,
+            }
+        }
+        BandOutcome::Lost { .. } => outcome,
     }
 }
 

@@ -39,6 +39,11 @@ fn band_spec(rig_pegs: &[(&str, f64, f64)]) -> rig::BandSpec {
             })
             .collect(),
         target: None,
+        // The benchmark's band board: markers of 40 mm round a 0.40 m square.
+        board_area: rig::BoardArea {
+            min_in_board: Point2::new(-0.22, -0.22),
+            max_in_board: Point2::new(0.22, 0.22),
+        },
     }
 }
 

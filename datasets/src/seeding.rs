@@ -20,6 +20,8 @@ pub(crate) enum Purpose {
     Placement = 5,
     /// A simulated motion-capture stream's noise and dropouts.
     Mocap = 6,
+    /// Band-coloured clutter beside the band board.
+    BandClutter = 7,
 }
 
 /// A uniform draw in `[low, high]` that tolerates an empty range.

@@ -41,6 +41,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         misplace_deg: 0.0,
         tools: 0.0,
         red_jaws: false,
+        band_clutter: 0,
         slide: false,
         hand_motion: false,
         mocap: false,

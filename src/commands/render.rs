@@ -119,6 +119,10 @@ pub struct RenderArgs {
     /// the gripper tips in gripper_tips.jsonl tell them from the band).
     #[arg(long)]
     pub red_jaws: bool,
+    /// Band preset: band-coloured rings lying on the table beside the
+    /// board in every frame (clutter that looks like the band).
+    #[arg(long, default_value_t = 0)]
+    pub band_clutter: u32,
     /// Hand-eye preset: where the camera is.
     #[arg(long, value_enum, default_value = "eye-in-hand")]
     pub setup: Setup,
@@ -264,6 +268,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             static_camera: args.static_camera,
             tool_probability: args.tools,
             band_coloured_jaws: args.red_jaws,
+            band_coloured_clutter: args.band_clutter,
             ..Default::default()
         };
         let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;

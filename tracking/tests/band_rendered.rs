@@ -50,6 +50,23 @@ fn band_coloured_gripper_jaws_are_masked_by_the_gripper_tips() {
     assert!(masked <= 3.0, "worst Hausdorff {masked:.2} mm");
 }
 
+/// Band-coloured rings on the table beside the board (issue 13): where the
+/// band is cut by a peg or a tool, the intact ring beside the board is the
+/// largest closed ring of band colour in view; before the band had to lie
+/// on its board and round a peg, it was reported as the band 350–480 mm
+/// off in 10 of 11 frames of this scene.
+#[test]
+fn band_coloured_rings_beside_the_board_are_never_the_band() {
+    let options = BandOptions {
+        frames: 8,
+        seed: 5150,
+        band_coloured_clutter: 3,
+        ..BandOptions::default()
+    };
+    let worst = band_scene_meets_the_bars(&options, TipsGiven::No);
+    assert!(worst <= 3.0, "worst Hausdorff {worst:.2} mm");
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,

@@ -136,6 +136,10 @@ pub struct BandOptions {
     pub psf_sigma_px: Option<f64>,
     /// Read and shot noise (independent per channel).
     pub sensor_noise: bool,
+    /// Band-coloured rings lying on the table beside the board, per frame
+    /// (rubber bands, O-rings): clutter that looks like the band, off the
+    /// board, larger than the band may be.
+    pub band_coloured_clutter: u32,
 }
 
 /// The default pegs: a 3×3 grid at ±0.08 m (`A`–`I`; `A` = (0.08, 0.08),
@@ -204,6 +208,7 @@ impl Default for BandOptions {
             edge_samples_per_axis: 8,
             psf_sigma_px: None,
             sensor_noise: true,
+            band_coloured_clutter: 0,
         }
     }
 }
@@ -586,6 +591,42 @@ impl BandRenderer {
             objects.extend(parts);
             tool_tips.push(tool_tip(kind, &position, yaw));
             tools += 1;
+        }
+
+        // Band-coloured rings on the table just beside the board (their own
+        // stream: scenes without them are unchanged).
+        let mut clutter_rng = stream(options.seed, Purpose::BandClutter, frame);
+        for k in 0..options.band_coloured_clutter {
+            let side = clutter_rng.gen_range(0..4u32);
+            let along = clutter_rng.gen_range(-BOARD_HALF_M..BOARD_HALF_M);
+            let away = BOARD_HALF_M + clutter_rng.gen_range(0.04..0.10);
+            let (x, y) = match side {
+                0 => (away, along),
+                1 => (-away, along),
+                2 => (along, away),
+                _ => (along, -away),
+            };
+            let radius = clutter_rng.gen_range(0.015..0.05);
+            let width = clutter_rng.gen_range(0.003..0.008);
+            let ring = TautLoop::around(&[(Point2::new(x, y), radius)], width)
+                .map_err(|error| DatasetError::invalid("band clutter", error.to_string()))?;
+            let reach = radius + width + 1e-3;
+            let mut object = PlanarObject::new(
+                format!("band-coloured ring {k}"),
+                Pose::translation(0.0, 0.0, TABLE_Z + 0.002),
+                Extent::rectangle([x - reach, y - reach], [x + reach, y + reach]),
+                Material::Band(Box::new(BandPrint {
+                    centreline: ring,
+                    half_width: width / 2.0,
+                    albedo: band_albedo,
+                })),
+            );
+            object.color = [
+                1.0,
+                clutter_rng.gen_range(0.07..0.2),
+                clutter_rng.gen_range(0.07..0.2),
+            ];
+            objects.push(object);
         }
 
         // Lighting and sensor.

@@ -47,6 +47,7 @@ fn spec() -> rig::BandSpec {
             min_in_board: Point2::new(-0.22, -0.22),
             max_in_board: Point2::new(0.22, 0.22),
         },
+        length_range_m: (0.04, 1.76),
     }
 }
 

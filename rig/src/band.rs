@@ -24,6 +24,11 @@ pub struct BandEntry {
     pub height: f64,
     /// Band width, metres.
     pub width: f64,
+    /// Shortest and longest the band's centreline can be, metres: unstretched
+    /// round one peg, and stretched as far as it goes. Default: once round
+    /// the thinnest peg, and the board area's perimeter.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<[f64; 2]>,
     /// OpenCV HSV ranges `[[lo], [hi]]`, H in 0–180.
     pub color_hsv: Vec<[[f64; 3]; 2]>,
     pub pegs: Vec<PegEntry>,
@@ -74,6 +79,25 @@ pub struct BandSpec {
     pub target: Option<Vec<usize>>,
     /// Where a band can be: the board's markers and pegs.
     pub board_area: BoardArea,
+    /// Shortest and longest centreline the band can have, metres.
+    pub length_range_m: (f64, f64),
+}
+
+/// Without `length` in `[band]`: a band at least goes once round the
+/// thinnest peg (a smaller loop is not a band round a peg) and at most
+/// round the whole board area.
+fn default_length_range(pegs: &[Peg], width_m: f64, area: &BoardArea) -> (f64, f64) {
+    let thinnest = pegs
+        .iter()
+        .map(|peg| peg.radius_m)
+        .fold(f64::INFINITY, f64::min);
+    let shortest = if thinnest.is_finite() {
+        std::f64::consts::TAU * (thinnest + 0.5 * width_m)
+    } else {
+        std::f64::consts::TAU * width_m
+    };
+    let size = area.max_in_board - area.min_in_board;
+    (shortest, (2.0 * (size.x + size.y)).max(2.0 * shortest))
 }
 
 /// The rectangle of the band board's x–y plane its markers and pegs span:
@@ -253,6 +277,22 @@ impl BandSpec {
                 entry.board
             )));
         };
+        let length_range_m = match entry.length {
+            Some([shortest, longest]) => {
+                if !(shortest.is_finite()
+                    && longest.is_finite()
+                    && 0.0 < shortest
+                    && shortest < longest)
+                {
+                    return Err(invalid(format!(
+                        "length must be [shortest, longest] in metres with 0 < shortest < longest, got {:?}",
+                        [shortest, longest]
+                    )));
+                }
+                (shortest, longest)
+            }
+            None => default_length_range(&pegs, entry.width, &board_area),
+        };
         Ok(BandSpec {
             board,
             camera,
@@ -262,6 +302,7 @@ impl BandSpec {
             pegs,
             target,
             board_area,
+            length_range_m,
         })
     }
 }

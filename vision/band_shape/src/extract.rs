@@ -18,6 +18,9 @@ pub(crate) const NODE_SPACING_M: f64 = 2e-3;
 /// Gaps bridged when looking for the ring, in widths of the widest peg,
 /// tried in turn: a peg's shadow first, then a tool's.
 const BRIDGE_PEG_WIDTHS: [f64; 3] = [1.5, 4.0, 8.0];
+/// A ring counts as the band when its mean width is within this share of
+/// the band's width (plus two pixels) of it.
+const RING_WIDTH_TOLERANCE: f64 = 0.6;
 /// Smallest ring worth calling a band, as a share of the image's pixels.
 const MIN_RING_AREA_SHARE: f64 = 1e-4;
 
@@ -81,7 +84,7 @@ pub(crate) fn extract_from_mask(
 ) -> Result<BandOutcome, BandError> {
     let mut mask = colour.try_clone().map_err(opencv("clone"))?;
     blank_hidden(&mut mask, camera, board_from_camera, band.height_m, hidden)?;
-    let found = ring_in_mask(&mask, camera, board_from_camera, band)?;
+    let found = ring_in_mask(&mask, camera, board_from_camera, band, 0.0)?;
     if matches!(found, BandOutcome::Tracked(_)) {
         return Ok(found);
     }
@@ -101,7 +104,8 @@ pub(crate) fn extract_from_mask(
     for widths in BRIDGE_PEG_WIDTHS {
         let kernel_px = ((widths * widest_m / footprint_m).ceil() as i32).clamp(3, 121) | 1;
         let bridged = morphology(&mask, imgproc::MORPH_DILATE, kernel_px)?;
-        last = ring_in_mask(&bridged, camera, board_from_camera, band)?;
+        let grown_m = f64::from(kernel_px) * footprint_m;
+        last = ring_in_mask(&bridged, camera, board_from_camera, band, grown_m)?;
         if matches!(last, BandOutcome::Tracked(_)) {
             break;
         }
@@ -109,12 +113,14 @@ pub(crate) fn extract_from_mask(
     Ok(last)
 }
 
-/// The band's ring in a mask of band pixels.
+/// The band's ring in a mask of band pixels whose strokes a dilation grew
+/// by `grown_m` across (0 for the mask as segmented).
 fn ring_in_mask(
     mask: &Mat,
     camera: &CameraModel,
     board_from_camera: &Pose,
     band: &BandSpec,
+    grown_m: f64,
 ) -> Result<BandOutcome, BandError> {
     let mut contours: Vector<Vector<Point>> = Vector::new();
     let mut hierarchy: Vector<opencv::core::Vec4i> = Vector::new();
@@ -178,6 +184,26 @@ fn ring_in_mask(
             contours.get(hole_index).map_err(opencv("contour"))?,
         ));
         if outer.len() < 8 || inner.len() < 8 {
+            continue;
+        }
+        // A ring much wider or narrower than the band (an O-ring, a
+        // tool's pad) is something else: its mean width is the area
+        // between its outlines over their mean length (outlines on the
+        // outermost and innermost pixels: a pixel narrower than the stroke).
+        // A dilated mask's rings are as wide as the kernel made them: their
+        // width is checked where the band's edges are followed.
+        let ring_width_m = (outer.signed_area_m2() - inner.signed_area_m2())
+            / (0.5 * (outer.length_m() + inner.length_m())).max(1e-9)
+            + footprint_m;
+        if grown_m == 0.0
+            && (ring_width_m - band.width_m).abs()
+                > RING_WIDTH_TOLERANCE * band.width_m + 2.0 * footprint_m
+        {
+            first_refusal.get_or_insert(format!(
+                "the band-coloured ring is {:.1} mm wide; the band is {:.1} mm",
+                1e3 * ring_width_m,
+                1e3 * band.width_m
+            ));
             continue;
         }
         let found = centreline_between(&outer, &inner, footprint_m);

@@ -47,6 +47,16 @@ pub fn implausible_band(
             1e3 * outside
         ));
     }
+    let length_m = centreline.length_m();
+    let (shortest, longest) = band.length_range_m;
+    if length_m < shortest || length_m > longest {
+        return Some(format!(
+            "the band-coloured loop is {:.0} mm long; the band's centreline is {:.0}–{:.0} mm ([band] length)",
+            1e3 * length_m,
+            1e3 * shortest,
+            1e3 * longest
+        ));
+    }
     if let Some(peg) = band.pegs.iter().find(|peg| {
         pegs == PegCheck::AroundNotThrough
             && centreline.distance_to(&peg.centre_in_board) < peg.radius_m - THROUGH_PEG_DEPTH_M
@@ -90,6 +100,7 @@ mod tests {
                 min_in_board: Point2::new(-0.22, -0.22),
                 max_in_board: Point2::new(0.22, 0.22),
             },
+            length_range_m: (0.04, 0.6),
         }
     }
 
@@ -138,6 +149,8 @@ mod tests {
         let crossing = circle((0.08, 0.10), 0.02);
         let through = implausible_band(&crossing, &band(), PegCheck::AroundNotThrough).unwrap();
         assert!(through.contains("through peg \"A\""), "{through}");
+        let long = implausible_band(&circle((0.0, 0.08), 0.12), &band(), PegCheck::Around).unwrap();
+        assert!(long.contains("[band] length"), "{long}");
         // A rough ring to follow from may cut a peg's corner.
         assert_eq!(implausible_band(&crossing, &band(), PegCheck::Around), None);
     }

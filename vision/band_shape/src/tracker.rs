@@ -104,7 +104,10 @@ impl BandTracker {
         };
         // Stretches bridged across a tool or a peg may lie well off the band:
         // follow with a wider search, a few times, as they settle.
-        for _ in 0..FIND_FOLLOW_ROUNDS {
+        // The ring must be confirmed by the band's own edges at least once
+        // (strokes of the band's width): a ring bridged by dilation may be
+        // something else, or the band guessed across too much.
+        for round in 0..FIND_FOLLOW_ROUNDS {
             match follow(
                 &found.centreline,
                 mask,
@@ -115,6 +118,11 @@ impl BandTracker {
                 FIND_SEARCH_RADIUS_M,
             )? {
                 BandOutcome::Tracked(better) => found = better,
+                BandOutcome::Lost { reason } if round == 0 => {
+                    return Ok(BandOutcome::Lost {
+                        reason: format!("a band-coloured ring, but not the band's edges: {reason}"),
+                    })
+                }
                 BandOutcome::Lost { .. } => break,
             }
         }

@@ -44,6 +44,7 @@ fn band_spec(rig_pegs: &[(&str, f64, f64)]) -> rig::BandSpec {
             min_in_board: Point2::new(-0.22, -0.22),
             max_in_board: Point2::new(0.22, 0.22),
         },
+        length_range_m: (0.04, 1.76),
     }
 }
 
@@ -60,6 +61,16 @@ fn board_from_camera() -> Pose {
 }
 
 fn draw(truth: &ClosedLoop, camera: &CameraModel, board_from_camera: &Pose) -> Mat {
+    draw_stroke(truth, camera, board_from_camera, WIDTH_M)
+}
+
+/// `truth` drawn in the band's colour as a stroke `width_m` wide.
+fn draw_stroke(
+    truth: &ClosedLoop,
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    width_m: f64,
+) -> Mat {
     let mut image =
         Mat::new_rows_cols_with_default(960, 1280, CV_8UC3, Scalar::new(150.0, 160.0, 165.0, 0.0))
             .unwrap();
@@ -82,7 +93,7 @@ fn draw(truth: &ClosedLoop, camera: &CameraModel, board_from_camera: &Pose) -> M
     let distance = (camera_from_board * Point3::new(0.0, 0.0, HEIGHT_M))
         .coords
         .norm();
-    let thickness_px = (WIDTH_M * camera.fx / distance).round() as i32;
+    let thickness_px = (width_m * camera.fx / distance).round() as i32;
     let mut polylines: Vector<Vector<Point>> = Vector::new();
     polylines.push(points);
     imgproc::polylines(
@@ -296,4 +307,44 @@ fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
         panic!("recovers when the band reappears");
     };
     assert!(shape_error(&again.centreline, &truth).unwrap().mean_mm < 0.3);
+}
+
+/// A band-coloured ring round the band's pegs but far wider than the band
+/// (an O-ring, a tool's rubber pad) is not the band (issue 13).
+#[test]
+fn a_ring_much_wider_than_the_band_is_not_the_band() {
+    let pegs = [
+        ("A", 0.08, 0.08),
+        ("B", -0.08, 0.08),
+        ("C", -0.08, -0.08),
+        ("D", 0.08, -0.08),
+    ];
+    let spec = band_spec(&pegs);
+    let order: Vec<(Point2<f64>, f64)> = spec
+        .pegs
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let loop_ = taut_loop(&order, WIDTH_M).unwrap();
+    // The band itself is found; the same loop 2.5 times as wide is not
+    // (the tracker, as the pipeline runs it: the ring, then its edges).
+    let band = draw_stroke(&loop_, &camera, &pose, WIDTH_M);
+    assert!(matches!(
+        band_shape::BandTracker::default()
+            .update(&band, &camera, &pose, &spec, &[])
+            .unwrap(),
+        BandOutcome::Tracked(_)
+    ));
+    let wide = draw_stroke(&loop_, &camera, &pose, 2.5 * WIDTH_M);
+    match band_shape::BandTracker::default()
+        .update(&wide, &camera, &pose, &spec, &[])
+        .unwrap()
+    {
+        BandOutcome::Lost { reason } => {
+            assert!(reason.contains("not the band's edges"), "{reason}")
+        }
+        BandOutcome::Tracked(_) => panic!("a 10 mm ring was taken for the 4 mm band"),
+    }
 }

@@ -22,6 +22,8 @@ pub(crate) enum Purpose {
     Mocap = 6,
     /// Band-coloured clutter beside the band board.
     BandClutter = 7,
+    /// Where a gripper pulls the band, per shape.
+    BandPull = 8,
 }
 
 /// A uniform draw in `[low, high]` that tolerates an empty range.

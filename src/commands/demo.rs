@@ -42,6 +42,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         tools: 0.0,
         red_jaws: false,
         band_clutter: 0,
+        band_pull: false,
+        frames_per_shape: 2,
         slide: false,
         hand_motion: false,
         mocap: false,

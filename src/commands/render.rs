@@ -123,6 +123,13 @@ pub struct RenderArgs {
     /// board in every frame (clutter that looks like the band).
     #[arg(long, default_value_t = 0)]
     pub band_clutter: u32,
+    /// Band preset: a gripper pulls the band outward between two of its
+    /// pegs, deeper each frame of a shape, its palm hiding the apex.
+    #[arg(long)]
+    pub band_pull: bool,
+    /// Band preset: consecutive frames showing one band shape.
+    #[arg(long, default_value_t = 2)]
+    pub frames_per_shape: u32,
     /// Hand-eye preset: where the camera is.
     #[arg(long, value_enum, default_value = "eye-in-hand")]
     pub setup: Setup,
@@ -269,6 +276,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             tool_probability: args.tools,
             band_coloured_jaws: args.red_jaws,
             band_coloured_clutter: args.band_clutter,
+            band_pull: args.band_pull,
+            frames_per_shape: args.frames_per_shape,
             ..Default::default()
         };
         let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;

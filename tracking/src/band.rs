@@ -163,6 +163,7 @@ impl TipPlacement<'_> {
         Ok(HiddenDisc {
             centre_in_board: Point2::new(on_plane.x, on_plane.y),
             radius_m: tip.radius * scale.max(1.0),
+            holds_band: (tip_in_board.z - band.height_m).abs() <= tip.radius,
         })
     }
 }

@@ -67,6 +67,30 @@ fn band_coloured_rings_beside_the_board_are_never_the_band() {
     assert!(worst <= 3.0, "worst Hausdorff {worst:.2} mm");
 }
 
+/// A gripper pulls the band outward off a run between two pegs, deeper
+/// each frame, its palm hiding the apex (issue 13): the two runs entering
+/// the gripper pin the apex, with and without the gripper tips given
+/// (before the apex was bridged: 21.4 mm off, reported tracked).
+#[test]
+fn a_band_pulled_out_by_a_gripper_hiding_the_apex_meets_the_bars() {
+    // Seed 6101 pulls beside a peg: the peg becomes a reflex corner of the
+    // band and one run into the gripper is hidden whole.
+    for seed in [6100, 6101] {
+        let options = BandOptions {
+            frames: 12,
+            frames_per_shape: 6,
+            seed,
+            band_pull: true,
+            tool_probability: 0.0,
+            ..BandOptions::default()
+        };
+        for tips in [TipsGiven::No, TipsGiven::Yes] {
+            let worst = band_scene_meets_the_bars(&options, tips);
+            assert!(worst <= 3.0, "seed {seed}: worst Hausdorff {worst:.2} mm");
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,
@@ -128,6 +152,23 @@ fn band_scene_meets_the_bars(options: &BandOptions, tips_given: TipsGiven) -> f6
                 .collect(),
         );
         let error = shape_error(&ours, &true_loop).unwrap();
+        if error.hausdorff_mm > 3.0 {
+            // Where it is off, for whoever has to look into it.
+            let farthest = |from: &ClosedLoop, to: &ClosedLoop| {
+                from.points_in_board
+                    .iter()
+                    .map(|p| (to.distance_to(p), *p))
+                    .fold(
+                        (0.0, Point2::origin()),
+                        |a, b| if b.0 > a.0 { b } else { a },
+                    )
+            };
+            eprintln!(
+                "frame {frame}: farthest of ours from the truth {:?}, of the truth from ours {:?}",
+                farthest(&ours, &true_loop),
+                farthest(&true_loop, &ours)
+            );
+        }
         for (point, covariance) in band.points.iter().zip(&band.covariance) {
             let distance = true_loop.distance_to(&Point2::new(point[0], point[1]));
             nodes += 1;
@@ -160,7 +201,7 @@ fn band_scene_meets_the_bars(options: &BandOptions, tips_given: TipsGiven) -> f6
         100.0 * peg_share,
         100.0 * coverage
     );
-    assert_eq!(tracked_frames, 8, "seed {seed}");
+    assert_eq!(tracked_frames, options.frames, "seed {seed}");
     assert!(
         worst_mean <= 0.5 && worst_iou >= 0.98,
         "mean {worst_mean:.3} mm, IoU {worst_iou:.4}"

@@ -140,7 +140,20 @@ pub struct BandOptions {
     /// (rubber bands, O-rings): clutter that looks like the band, off the
     /// board, larger than the band may be.
     pub band_coloured_clutter: u32,
+    /// A gripper pulls the band outward off the straight run between two
+    /// of its pegs, deeper in each frame of a shape (none in the shape's
+    /// first frame, [`PULL_DEPTH_M`] in its last); its fingers hold the
+    /// band at the apex and its palm hides the apex from the camera.
+    pub band_pull: bool,
 }
+
+/// How far the pulling gripper draws the band out in a shape's last frame
+/// (the least of this and what the board and the other pegs allow), metres.
+pub const PULL_DEPTH_M: f64 = 0.045;
+/// Radius of the pulling gripper's fingers: the band turns round them.
+const PULL_FINGER_RADIUS_M: f64 = 0.0015;
+/// Clearance the pulled band keeps from pegs it does not go round, metres.
+const PULL_PEG_CLEARANCE_M: f64 = 0.004;
 
 /// The default pegs: a 3×3 grid at ±0.08 m (`A`–`I`; `A` = (0.08, 0.08),
 /// `B` = (−0.08, 0.08) as in the contract's example) and four more (`J`–`M`),
@@ -209,6 +222,7 @@ impl Default for BandOptions {
             psf_sigma_px: None,
             sensor_noise: true,
             band_coloured_clutter: 0,
+            band_pull: false,
         }
     }
 }
@@ -520,9 +534,33 @@ impl BandRenderer {
             })
             .collect::<Result<_, _>>()?;
         let half_width = options.band_width_m / 2.0;
-        let centreline = TautLoop::around(&circles, options.band_width_m)
+        let unpulled = TautLoop::around(&circles, options.band_width_m)
             .map_err(|error| DatasetError::invalid("band shape", error.to_string()))?;
-        let shape: Vec<String> = centreline.order.iter().map(|&i| shape[i].clone()).collect();
+        let pull = if options.band_pull {
+            self.pull_of(frame, &unpulled, &circles)?
+        } else {
+            None
+        };
+        // The circles the band goes round, in order: the pegs, and the
+        // pulling finger between the two pegs it pulls the band from.
+        let mut names: Vec<Option<String>> = shape.iter().cloned().map(Some).collect();
+        let centreline = match pull {
+            Some((position, apex)) => {
+                let mut pulled = circles.clone();
+                pulled.insert(position, (apex, PULL_FINGER_RADIUS_M));
+                names.insert(position, None);
+                TautLoop::around(&pulled, options.band_width_m)
+                    .map_err(|error| DatasetError::invalid("band pull", error.to_string()))?
+            }
+            None => unpulled,
+        };
+        let pull = pull.map(|(_, apex)| apex);
+        // The pegs in the band's order (the pulling finger is none).
+        let shape: Vec<String> = centreline
+            .order
+            .iter()
+            .filter_map(|&i| names.get(i).cloned().flatten())
+            .collect();
         let (low, high) = centreline.bounds();
         let bounds = [low.x, low.y, high.x, high.y];
         let margin = half_width + 1e-3;
@@ -590,6 +628,33 @@ impl BandRenderer {
             }
             objects.extend(parts);
             tool_tips.push(tool_tip(kind, &position, yaw));
+            tools += 1;
+        }
+
+        // The pulling gripper: fingers at the apex, the palm above hiding it.
+        if let Some(apex) = pull {
+            let outward = (apex - Point2::new(0.0, 0.0))
+                .try_normalize(1e-12)
+                .unwrap_or(nalgebra::Vector2::x());
+            let yaw = outward.y.atan2(outward.x);
+            let albedo = rng.gen_range(0.06f32..0.15);
+            let at = |along: f64, z: f64| {
+                Pose::from_parts(
+                    Translation3::new(apex.x + outward.x * along, apex.y + outward.y * along, z),
+                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw),
+                )
+            };
+            objects.push(PlanarObject::new(
+                "pulling gripper palm",
+                at(0.012, options.band_height_m + 0.03),
+                Extent::centred(0.085, 0.07),
+                Material::Uniform { albedo },
+            ));
+            tool_tips.push(GripperTip {
+                frame: BAND_BOARD.into(),
+                position: [apex.x, apex.y, options.band_height_m],
+                radius: 0.03,
+            });
             tools += 1;
         }
 
@@ -672,6 +737,85 @@ impl BandRenderer {
             tool_tips,
             settings,
         })
+    }
+
+    /// Where the pulling gripper holds the band in frame `frame` (`None` in
+    /// a shape's first frame, or where no run of the shape can be pulled):
+    /// off the middle of one straight run, outward, as deep as the frame's
+    /// share of [`PULL_DEPTH_M`], the board and the other pegs allow; with
+    /// the index in `circles` the finger goes in at (between the run's two
+    /// pegs).
+    fn pull_of(
+        &self,
+        frame: u64,
+        unpulled: &TautLoop,
+        circles: &[(Point2<f64>, f64)],
+    ) -> Result<Option<(usize, Point2<f64>)>, DatasetError> {
+        let options = &self.options;
+        let per_shape = u64::from(options.frames_per_shape);
+        let step = frame % per_shape;
+        if step == 0 || per_shape < 2 {
+            return Ok(None);
+        }
+        // The first pull already draws the band out by a centimetre.
+        let share = step as f64 / (per_shape - 1) as f64;
+        let mut rng = stream(options.seed, Purpose::BandPull, frame / per_shape);
+        let order = &unpulled.order;
+        let first = rng.gen_range(0..order.len());
+        let reach_of = |radius: f64| radius + options.band_width_m / 2.0;
+        for offset in 0..order.len() {
+            let (from, to) = (
+                order[(first + offset) % order.len()],
+                order[(first + offset + 1) % order.len()],
+            );
+            // The finger goes between the two pegs in the shape's own order.
+            let count = circles.len();
+            let position = if (from + 1) % count == to {
+                from + 1
+            } else if (to + 1) % count == from {
+                to + 1
+            } else {
+                continue;
+            };
+            let (a, b) = (circles[from], circles[to]);
+            let along = b.0 - a.0;
+            let Some(direction) = along.try_normalize(1e-12) else {
+                continue;
+            };
+            // A counter-clockwise loop has its outside on the right.
+            let outward = nalgebra::Vector2::new(direction.y, -direction.x);
+            let middle = a.0 + along * 0.5 + outward * reach_of(0.5 * (a.1 + b.1));
+            let mut depth = PULL_DEPTH_M * share;
+            while depth >= 0.005 {
+                let apex = middle + outward * depth;
+                let on_board = apex.x.abs() < BAND_SQUARE_SIDE_M / 2.0 - 0.02
+                    && apex.y.abs() < BAND_SQUARE_SIDE_M / 2.0 - 0.02;
+                let mut pulled = circles.to_vec();
+                pulled.insert(position, (apex, PULL_FINGER_RADIUS_M));
+                let clear = on_board
+                    && TautLoop::around(&pulled, options.band_width_m).is_ok_and(|band| {
+                        let samples = band.sample(0.001);
+                        let polygon: Vec<[f64; 2]> = samples.iter().map(|p| [p.x, p.y]).collect();
+                        let unpulled_polygon: Vec<[f64; 2]> =
+                            unpulled.sample(0.001).iter().map(|p| [p.x, p.y]).collect();
+                        band.order.len() == circles.len() + 1
+                            && options.pegs.iter().all(|peg| {
+                                let centre = Point2::new(peg.center[0], peg.center[1]);
+                                let in_shape = circles.iter().any(|c| (c.0 - centre).norm() < 1e-9);
+                                in_shape
+                                    || (band.distance_to(&centre)
+                                        > reach_of(peg.radius) + PULL_PEG_CLEARANCE_M
+                                        && inside_polygon(&polygon, peg.center)
+                                            == inside_polygon(&unpulled_polygon, peg.center))
+                            })
+                    });
+                if clear {
+                    return Ok(Some((position, apex)));
+                }
+                depth -= 0.005;
+            }
+        }
+        Ok(None)
     }
 
     /// The truth of a frame.

@@ -18,6 +18,10 @@ const OUTLINE_POINTS: usize = 48;
 pub struct HiddenDisc {
     pub centre_in_board: Point2<f64>,
     pub radius_m: f64,
+    /// The tip reaches down to the band's plane (it can hold and pull the
+    /// band, not only hide it): a hidden stretch whose runs do not pin an
+    /// apex is bridged round it.
+    pub holds_band: bool,
 }
 
 impl HiddenDisc {

@@ -15,7 +15,7 @@ use crate::extract::{
 };
 use crate::hidden::HiddenDisc;
 use crate::plausibility::{implausible_band, PegCheck};
-use crate::taut_bridge::{taut_bridge, Obstacle};
+use crate::taut_bridge::{taut_bridge, Ends, Obstacle};
 use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 
 /// How far a node looks across the band for its edges, metres: the band
@@ -35,6 +35,14 @@ const MAX_HIDDEN_SHARE: f64 = 0.3;
 /// A hidden node's standard deviation grows by this share of its distance
 /// to the nearest measured node.
 const HIDDEN_SIGMA_PER_METRE: f64 = 0.25;
+/// How far off a straight line a visible node may lie and still belong to
+/// the straight run a pulled apex's heading is taken from, metres (and a
+/// pixel's footprint where that is more; a run round a peg is off its
+/// chord by more than a millimetre over five nodes).
+const STRAIGHT_RUN_TOLERANCE_M: f64 = 0.3e-3;
+/// Fewest visible nodes (2 mm apart) of a straight run that can pin a
+/// hidden apex.
+const APEX_RUN_NODES: usize = 5;
 
 /// Follows one band from frame to frame.
 #[derive(Debug, Clone, Default)]
@@ -207,7 +215,7 @@ fn follow(
             ),
         });
     }
-    let (points, mut gaps) = fill_hidden(nodes, &measured, band);
+    let (points, mut gaps) = fill_hidden(nodes, &measured, band, hidden, footprint_m);
     let raw = ClosedLoop::counter_clockwise(points.clone());
     let flipped = raw.points_in_board != points;
     if flipped {
@@ -295,6 +303,8 @@ fn fill_hidden(
     nodes: &[Point2<f64>],
     measured: &[Option<Point2<f64>>],
     band: &BandSpec,
+    hidden: &[HiddenDisc],
+    footprint_m: f64,
 ) -> (Vec<Point2<f64>>, Vec<f64>) {
     let n = nodes.len();
     let obstacles: Vec<Obstacle> = band
@@ -305,6 +315,18 @@ fn fill_hidden(
             reach: peg.radius_m + 0.5 * band.width_m,
         })
         .collect();
+    // Gripper tips that reach the band and may be pulling it (their size
+    // is not known: the straight runs tangent to a tip give it, else the
+    // band's own half width).
+    let pullers: Vec<Obstacle> = hidden
+        .iter()
+        .filter(|disc| disc.holds_band)
+        .map(|disc| Obstacle {
+            centre: disc.centre_in_board,
+            reach: 0.5 * band.width_m,
+        })
+        .collect();
+    let straightness = STRAIGHT_RUN_TOLERANCE_M.max(footprint_m);
     // Start the walk at a measured node so every hidden run is whole.
     let Some(first) = measured.iter().position(Option::is_some) else {
         return (nodes.to_vec(), vec![0.0; n]);
@@ -330,13 +352,23 @@ fn fill_hidden(
             let end = measured[next].unwrap_or(nodes[next]);
             let start_heading = heading(measured, nodes, i, n - 1);
             let end_heading = heading(measured, nodes, next, 1);
+            let straight_runs = straight_run(measured, i, n - 1, straightness).zip(straight_run(
+                measured,
+                next,
+                1,
+                straightness,
+            ));
             let mut bridge = vec![point];
             bridge.extend(taut_bridge(
-                point,
-                start_heading,
-                end,
-                end_heading,
+                Ends {
+                    start: point,
+                    start_heading,
+                    end,
+                    end_heading,
+                    straight_runs,
+                },
                 &obstacles,
+                &pullers,
             ));
             bridge.push(end);
             append_with_gaps(&bridge, &mut points, &mut gaps);
@@ -375,6 +407,86 @@ fn heading(
         None => nodes[(i + 1) % n] - nodes[(i + n - 1) % n],
     };
     along.try_normalize(1e-12).unwrap_or(Vector2::x())
+}
+
+/// The straight run of visible nodes on the side `direction` (n − 1
+/// behind, 1 ahead) of measured node `i`, as a line (a point on it and the
+/// way the band travels), when at least [`APEX_RUN_NODES`] of them lie
+/// within `straightness` of one line (a run that curves round a peg gives
+/// none). The node next to the hidden stretch is left out: a tool's edge
+/// narrows the band there and shifts its midpoint.
+fn straight_run(
+    measured: &[Option<Point2<f64>>],
+    i: usize,
+    direction: usize,
+    straightness: f64,
+) -> Option<(Point2<f64>, Vector2<f64>)> {
+    /// Most nodes along the visible stretch the line is fitted to.
+    const RUN_NODES: usize = 12;
+    /// Longest gap in the run (a peg's top, a glint hiding a node or two).
+    const RUN_GAP_NODES: usize = 2;
+    let n = measured.len();
+    measured[i]?;
+    let mut run = Vec::with_capacity(RUN_NODES);
+    let mut j = i;
+    let mut gap = 0;
+    for _ in 0..(RUN_NODES + 2 * RUN_GAP_NODES).min(n - 1) {
+        j = (j + direction) % n;
+        match measured[j] {
+            Some(point) => {
+                run.push(point);
+                gap = 0;
+            }
+            None if gap < RUN_GAP_NODES => gap += 1,
+            None => break,
+        }
+        if run.len() == RUN_NODES {
+            break;
+        }
+    }
+    // The longest run the nodes fit one line along, from the hidden end.
+    let (far, mean, line) = (APEX_RUN_NODES - 1..run.len()).rev().find_map(|far| {
+        let (residual, mean, line) = line_fit(&run[..=far]);
+        (residual <= straightness).then_some((far, mean, line))
+    })?;
+    // The line's direction the way the band travels.
+    let along = if direction == 1 {
+        run[far] - run[0]
+    } else {
+        run[0] - run[far]
+    };
+    Some((mean, if line.dot(&along) < 0.0 { -line } else { line }))
+}
+
+/// The total-least-squares line through `points`: the largest distance of
+/// a point from it, its centroid and its direction.
+fn line_fit(points: &[Point2<f64>]) -> (f64, Point2<f64>, Vector2<f64>) {
+    let count = points.len() as f64;
+    let mean = points
+        .iter()
+        .fold(Vector2::zeros(), |sum, p| sum + p.coords)
+        / count;
+    let scatter = points.iter().fold(Matrix2::zeros(), |sum, p| {
+        let offset = p.coords - mean;
+        sum + offset * offset.transpose()
+    });
+    let eigen = scatter.symmetric_eigen();
+    // The line's normal is the eigenvector of the smaller eigenvalue.
+    let smaller = if eigen.eigenvalues[0] <= eigen.eigenvalues[1] {
+        0
+    } else {
+        1
+    };
+    let normal: Vector2<f64> = eigen.eigenvectors.column(smaller).into_owned();
+    let residual = points
+        .iter()
+        .map(|p| (p.coords - mean).dot(&normal).abs())
+        .fold(0.0, f64::max);
+    (
+        residual,
+        Point2::from(mean),
+        Vector2::new(-normal.y, normal.x),
+    )
 }
 
 /// Appends the interior points of `bridge` (its first and last are measured

@@ -348,3 +348,96 @@ fn a_ring_much_wider_than_the_band_is_not_the_band() {
         BandOutcome::Tracked(_) => panic!("a 10 mm ring was taken for the 4 mm band"),
     }
 }
+
+/// A tool pulls the band outward between two pegs and hides the apex of
+/// the pull (issue 13): the two straight runs entering the tool pin it, so
+/// the hidden stretch is bridged to where they meet (or round the gripper
+/// tip the kinematics give), not cut across as a chord.
+#[test]
+fn a_pulled_band_whose_apex_a_tool_hides_is_bridged_to_the_apex() {
+    let pegs = [
+        ("A", 0.08, 0.08),
+        ("B", -0.08, 0.08),
+        ("C", -0.08, -0.08),
+        ("D", 0.08, -0.08),
+    ];
+    let spec = band_spec(&pegs);
+    let apex = Point2::new(0.17, 0.0);
+    // The tool's finger is thin: the band turns round a 1.5 mm circle.
+    let mut order: Vec<(Point2<f64>, f64)> = spec
+        .pegs
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect();
+    order.push((apex, 1.5e-3));
+    let truth = taut_loop(&order, WIDTH_M).unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let clean = draw(&truth, &camera, &pose);
+    // The tool seen from above: a grey disc 55 mm round the apex.
+    let tool_radius_m = 0.055;
+    let camera_from_board = pose.inverse();
+    let project = |p: Point2<f64>| {
+        camera
+            .project(&(camera_from_board * Point3::new(p.x, p.y, HEIGHT_M)))
+            .unwrap()
+    };
+    let centre_px = project(apex);
+    let radius_px = (project(apex + nalgebra::Vector2::new(tool_radius_m, 0.0)) - centre_px).norm();
+    let mut occluded = clean.clone();
+    imgproc::circle(
+        &mut occluded,
+        Point::new(centre_px.x.round() as i32, centre_px.y.round() as i32),
+        radius_px.round() as i32,
+        Scalar::new(70.0, 70.0, 75.0, 0.0),
+        -1,
+        imgproc::LINE_8,
+        0,
+    )
+    .unwrap();
+    let hidden_share = truth
+        .densified(0.5e-3)
+        .points_in_board
+        .iter()
+        .filter(|p| (*p - apex).norm() < tool_radius_m)
+        .count() as f64
+        / truth.densified(0.5e-3).points_in_board.len() as f64;
+    let tip = band_shape::HiddenDisc {
+        centre_in_board: apex,
+        radius_m: tool_radius_m,
+        holds_band: true,
+    };
+    for (label, tips) in [("no gripper tips", vec![]), ("the gripper tip", vec![tip])] {
+        let mut tracker = band_shape::BandTracker::default();
+        assert!(matches!(
+            tracker.update(&clean, &camera, &pose, &spec, &[]).unwrap(),
+            BandOutcome::Tracked(_)
+        ));
+        let BandOutcome::Tracked(estimate) = tracker
+            .update(&occluded, &camera, &pose, &spec, &tips)
+            .unwrap()
+        else {
+            panic!("{label}: the pulled band is tracked with its apex hidden");
+        };
+        let error = shape_error(&estimate.centreline, &truth).unwrap();
+        let within = estimate
+            .centreline
+            .points_in_board
+            .iter()
+            .zip(&estimate.covariances)
+            .filter(|(p, c)| truth.distance_to(p) <= 2.0 * c[(0, 0)].sqrt())
+            .count() as f64
+            / estimate.covariances.len() as f64;
+        eprintln!(
+            "{label}: {:.0} % hidden, {error:?}, {:.0} % of the nodes within 2σ",
+            100.0 * hidden_share,
+            100.0 * within
+        );
+        assert!(hidden_share > 0.12 && hidden_share < 0.25);
+        assert!(
+            error.hausdorff_mm < 3.0 && error.mean_mm < 0.5 && error.iou > 0.98,
+            "{label}: {error:?}"
+        );
+        assert!(within >= 0.9, "{label}: {within}");
+    }
+}

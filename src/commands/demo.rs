@@ -44,6 +44,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         band_clutter: 0,
         band_pull: false,
         frames_per_shape: 2,
+        board_colour: [1.0, 1.0, 1.0],
+        gain: (180.0, 215.0),
         slide: false,
         hand_motion: false,
         mocap: false,

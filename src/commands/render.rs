@@ -127,6 +127,14 @@ pub struct RenderArgs {
     /// pegs, deeper each frame of a shape, its palm hiding the apex.
     #[arg(long)]
     pub band_pull: bool,
+    /// Band preset: the band board's colour, linear RGB 0–1 (e.g. 1,0.55,0.45
+    /// for a salmon board).
+    #[arg(long, value_name = "R,G,B", default_value = "1,1,1", value_parser = parse_colour)]
+    pub board_colour: [f32; 3],
+    /// Band preset: range of the sensor gain drawn per frame, LOW:HIGH
+    /// (lighting that changes from frame to frame when wide).
+    #[arg(long, value_name = "LOW:HIGH", default_value = "180:215", value_parser = parse_range)]
+    pub gain: (f64, f64),
     /// Band preset: consecutive frames showing one band shape.
     #[arg(long, default_value_t = 2)]
     pub frames_per_shape: u32,
@@ -205,6 +213,19 @@ fn parse_range(text: &str) -> Result<(f64, f64), String> {
     Ok((low, high))
 }
 
+/// `1,0.55,0.45` → [1.0, 0.55, 0.45] (linear RGB, each 0–1).
+fn parse_colour(text: &str) -> Result<[f32; 3], String> {
+    let invalid = || format!("{text:?} is not R,G,B with each 0–1 (e.g. 1,0.55,0.45)");
+    let values: Vec<f32> = text
+        .split(',')
+        .map(|part| part.trim().parse::<f32>().map_err(|_| invalid()))
+        .collect::<Result<_, _>>()?;
+    match values[..] {
+        [r, g, b] if [r, g, b].iter().all(|v| (0.0..=1.0).contains(v)) => Ok([r, g, b]),
+        _ => Err(invalid()),
+    }
+}
+
 /// `1280x720` → (1280, 720).
 fn parse_resolution(text: &str) -> Result<(u32, u32), String> {
     let invalid = || format!("{text:?} is not WIDTHxHEIGHT (e.g. 1280x720)");
@@ -278,6 +299,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             band_coloured_clutter: args.band_clutter,
             band_pull: args.band_pull,
             frames_per_shape: args.frames_per_shape,
+            board_colour: args.board_colour,
+            gain_range: args.gain,
             ..Default::default()
         };
         let summary = datasets::presets::band::write_band_scene(&args.out, &options)?;

@@ -91,6 +91,21 @@ fn a_band_pulled_out_by_a_gripper_hiding_the_apex_meets_the_bars() {
     }
 }
 
+/// A saturated salmon board near the band's hue, lit differently in every
+/// frame (issue 13): the board is never taken for the band.
+#[test]
+fn a_band_on_a_saturated_board_in_changing_light_meets_the_bars() {
+    let options = BandOptions {
+        frames: 8,
+        seed: 7100,
+        board_colour: [1.0, 0.55, 0.45],
+        gain_range: (120.0, 240.0),
+        ..BandOptions::default()
+    };
+    let worst = band_scene_meets_the_bars(&options, TipsGiven::No);
+    assert!(worst <= 3.0, "worst Hausdorff {worst:.2} mm");
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,

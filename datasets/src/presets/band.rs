@@ -145,6 +145,13 @@ pub struct BandOptions {
     /// first frame, [`PULL_DEPTH_M`] in its last); its fingers hold the
     /// band at the apex and its palm hides the apex from the camera.
     pub band_pull: bool,
+    /// The band board's colour (linear RGB, each 0–1; white by default): a
+    /// saturated board near the band's hue (salmon, pink) tests that the
+    /// band's colour model does not take the board for the band.
+    pub board_colour: [f32; 3],
+    /// Range of the sensor gain drawn per frame (lighting that changes from
+    /// frame to frame when wide).
+    pub gain_range: (f64, f64),
 }
 
 /// How far the pulling gripper draws the band out in a shape's last frame
@@ -223,6 +230,8 @@ impl Default for BandOptions {
             sensor_noise: true,
             band_coloured_clutter: 0,
             band_pull: false,
+            board_colour: [1.0, 1.0, 1.0],
+            gain_range: (180.0, 215.0),
         }
     }
 }
@@ -487,12 +496,14 @@ impl BandRenderer {
         objects.push(table);
         let white: f32 = rng.gen_range(0.85..0.92);
         let black: f32 = rng.gen_range(0.05..0.09);
-        objects.push(PlanarObject::new(
+        let mut board = PlanarObject::new(
             "band board",
             Pose::translation(0.0, 0.0, BOARD_Z),
             Extent::centred(2.0 * BOARD_HALF_M, 2.0 * BOARD_HALF_M),
             Material::Uniform { albedo: white },
-        ));
+        );
+        board.color = options.board_colour;
+        objects.push(board);
         for (marker, placement) in self.target.markers().iter().zip(self.target.placements()) {
             let bits = self.bits.get(&marker.id).cloned().ok_or_else(|| {
                 DatasetError::invalid(BAND_BOARD, format!("no cells for marker {}", marker.id))
@@ -704,7 +715,7 @@ impl BandRenderer {
             samples_per_axis: 4,
             edge_samples_per_axis: options.edge_samples_per_axis,
             adaptive: true,
-            gain: rng.gen_range(180.0..215.0),
+            gain: uniform(&mut rng, options.gain_range),
             offset: rng.gen_range(4.0..12.0),
             illumination: Illumination {
                 centre: [0.0, 0.0],

@@ -234,11 +234,16 @@ fn ring_in_mask(
 pub(crate) fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
     let mut hsv = Mat::default();
     imgproc::cvt_color(image, &mut hsv, imgproc::COLOR_BGR2HSV, 0).map_err(opencv("cvtColor"))?;
+    close_mask(&range_mask(&hsv, band)?)
+}
+
+/// The pixels of an HSV image inside any of the rig's band colour ranges.
+pub(crate) fn range_mask(hsv: &Mat, band: &BandSpec) -> Result<Mat, BandError> {
     let mut mask = Mat::default();
     for range in &band.colour {
         let mut part = Mat::default();
         opencv::core::in_range(
-            &hsv,
+            hsv,
             &Scalar::new(range.low[0], range.low[1], range.low[2], 0.0),
             &Scalar::new(range.high[0], range.high[1], range.high[2], 0.0),
             &mut part,
@@ -253,7 +258,12 @@ pub(crate) fn colour_mask(image: &Mat, band: &BandSpec) -> Result<Mat, BandError
             mask = union;
         }
     }
-    morphology(&mask, imgproc::MORPH_CLOSE, 3)
+    Ok(mask)
+}
+
+/// A band mask with its pinholes (noise, glints) closed.
+pub(crate) fn close_mask(mask: &Mat) -> Result<Mat, BandError> {
+    morphology(mask, imgproc::MORPH_CLOSE, 3)
 }
 
 /// The mask dilated, or closed (dilated, then eroded), by a `size`-pixel

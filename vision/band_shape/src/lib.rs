@@ -14,6 +14,7 @@
 //!   camera's side for a `marker_square` board), i.e. positive signed area.
 
 mod closed_loop;
+mod colour_model;
 mod extract;
 mod hidden;
 mod learn_colour;

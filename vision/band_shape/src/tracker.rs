@@ -10,9 +10,8 @@ use opencv::core::Mat;
 use opencv::prelude::*;
 use rig::BandSpec;
 
-use crate::extract::{
-    colour_mask, extract_from_mask, opencv, pixel_footprint_m, resample, NODE_SPACING_M,
-};
+use crate::colour_model::ColourModel;
+use crate::extract::{extract_from_mask, opencv, pixel_footprint_m, resample, NODE_SPACING_M};
 use crate::hidden::HiddenDisc;
 use crate::plausibility::{implausible_band, PegCheck};
 use crate::taut_bridge::{taut_bridge, Ends, Obstacle};
@@ -48,6 +47,7 @@ const APEX_RUN_NODES: usize = 5;
 #[derive(Debug, Clone, Default)]
 pub struct BandTracker {
     prior: Option<ClosedLoop>,
+    colour: ColourModel,
 }
 
 impl BandTracker {
@@ -62,7 +62,8 @@ impl BandTracker {
         hidden: &[HiddenDisc],
     ) -> Result<BandOutcome, BandError> {
         // One colour mask a frame, for following and finding alike.
-        let mask = &colour_mask(image, band)?;
+        let colour = self.colour.frame(image, camera, board_from_camera, band)?;
+        let mask = &colour.mask;
         let outcome = match &self.prior {
             Some(prior) => match plausible(
                 follow(
@@ -86,6 +87,15 @@ impl BandTracker {
             None => self.find(mask, camera, board_from_camera, band, hidden)?,
         };
         let outcome = plausible(outcome, band);
+        if let BandOutcome::Tracked(estimate) = &outcome {
+            self.colour.learn(
+                &colour,
+                &estimate.centreline,
+                camera,
+                board_from_camera,
+                band,
+            )?;
+        }
         self.prior = match &outcome {
             BandOutcome::Tracked(estimate) => Some(estimate.centreline.clone()),
             BandOutcome::Lost { .. } => None,
@@ -222,8 +232,10 @@ fn follow(
         gaps.reverse();
     }
     let centreline = resample(&raw, NODE_SPACING_M);
-    // Two edges each quantised to a pixel: σ² = footprint² / 24 per node.
-    let floor = footprint_m * footprint_m / 24.0;
+    // Two edges each quantised to a pixel: σ² = footprint² / 24 per node;
+    // more where the measured nodes scatter more than that (weak colour
+    // contrast against a saturated board, noise).
+    let floor = (footprint_m * footprint_m / 24.0).max(measured_scatter_sq(&measured));
     let covariances = centreline
         .points_in_board
         .iter()
@@ -376,6 +388,32 @@ fn fill_hidden(
         k += run + 1;
     }
     (points, gaps)
+}
+
+/// The variance of a measured node about the band, from the scatter of
+/// each node off the midpoint of its two measured neighbours (i.i.d. noise
+/// σ gives σ²·3/2 there); the median keeps the few nodes on a peg's curve
+/// from counting. Zero with too few such triples.
+fn measured_scatter_sq(measured: &[Option<Point2<f64>>]) -> f64 {
+    let n = measured.len();
+    let mut offsets: Vec<f64> = (0..n)
+        .filter_map(|i| {
+            let before = measured[(i + n - 1) % n]?;
+            let here = measured[i]?;
+            let after = measured[(i + 1) % n]?;
+            let chord = (after - before).try_normalize(1e-12)?;
+            let offset = here - nalgebra::center(&before, &after);
+            Some((offset.x * chord.y - offset.y * chord.x).abs())
+        })
+        .collect();
+    if offsets.len() < 10 {
+        return 0.0;
+    }
+    let middle = offsets.len() / 2;
+    let (_, median, _) = offsets.select_nth_unstable_by(middle, f64::total_cmp);
+    // The median absolute value of a normal variable is 0.6745 σ.
+    let sigma = *median / 0.6745;
+    sigma * sigma / 1.5
 }
 
 /// The band's travel direction at measured node `i`, from the measured

@@ -106,6 +106,15 @@ fn band(c: &mut Criterion) {
     group.bench_function("find_ring_1280x960", |b| {
         b.iter(|| extract_band(&image, &camera, &board_from_camera, &spec, &[]).expect("band"))
     });
+    // What a tracker does on its first frame or after a loss: the ring,
+    // then its edges followed until they settle (and the colour model).
+    group.bench_function("find_in_tracker_1280x960", |b| {
+        b.iter(|| {
+            BandTracker::default()
+                .update(&image, &camera, &board_from_camera, &spec, &[])
+                .expect("band")
+        })
+    });
     let mut tracker = BandTracker::default();
     tracker
         .update(&image, &camera, &board_from_camera, &spec, &[])

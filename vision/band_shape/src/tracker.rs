@@ -23,6 +23,11 @@ const SEARCH_RADIUS_M: f64 = 8e-3;
 /// The wider search after the ring is found afresh, and how many rounds.
 const FIND_SEARCH_RADIUS_M: f64 = 16e-3;
 const FIND_FOLLOW_ROUNDS: usize = 3;
+/// Fewest measured nodes in a row between hidden stretches that count.
+const MIN_ISLAND_NODES: usize = 3;
+/// A found ring whose followed edges move it less than this everywhere has
+/// settled, metres.
+const SETTLED_M: f64 = 0.1e-3;
 /// A stroke counts as the band when its width is within this factor of the
 /// band's width (tools and reflections are narrower or wider).
 const WIDTH_TOLERANCE: f64 = 0.6;
@@ -135,7 +140,18 @@ impl BandTracker {
                 hidden,
                 FIND_SEARCH_RADIUS_M,
             )? {
-                BandOutcome::Tracked(better) => found = better,
+                BandOutcome::Tracked(better) => {
+                    // Settled: the next round would measure the same edges.
+                    let settled = better
+                        .centreline
+                        .points_in_board
+                        .iter()
+                        .all(|point| found.centreline.distance_to(point) < SETTLED_M);
+                    found = better;
+                    if settled {
+                        break;
+                    }
+                }
                 BandOutcome::Lost { reason } if round == 0 => {
                     return Ok(BandOutcome::Lost {
                         reason: format!("a band-coloured ring, but not the band's edges: {reason}"),
@@ -176,9 +192,10 @@ fn follow(
     let pixels = mask.data_bytes().map_err(opencv("mask data"))?;
     let (width, height) = (mask.cols(), mask.rows());
     let camera_from_board = board_from_camera.inverse();
-    let is_band = |point: &Point2<f64>| -> Option<bool> {
-        let pixel =
-            camera.project(&(camera_from_board * Point3::new(point.x, point.y, band.height_m)))?;
+    let pixel_of = |point: Point2<f64>| {
+        camera.project(&(camera_from_board * Point3::new(point.x, point.y, band.height_m)))
+    };
+    let is_band_pixel = |pixel: Point2<f64>| -> Option<bool> {
         let (u, v) = (pixel.x.round(), pixel.y.round());
         if u < 0.0 || v < 0.0 || u >= f64::from(width) || v >= f64::from(height) {
             return None;
@@ -197,14 +214,10 @@ fn follow(
             continue;
         };
         let normal = Vector2::new(-tangent.y, tangent.x);
-        let midpoint = edges_midpoint(
-            nodes[i],
-            normal,
-            step,
-            search_radius_m,
-            band.width_m,
-            &is_band,
-        );
+        let steps = (search_radius_m / step).ceil() as i64;
+        let samples = samples_across(nodes[i], normal, step, steps, &pixel_of, &is_band_pixel);
+        let midpoint = edges_midpoint(&samples, steps, step, band.width_m)
+            .map(|offset| nodes[i] + normal * offset);
         // The band cannot pass through a peg: a stroke found there is
         // something else, and the stretch is bridged round the peg instead.
         let held = |point: &Point2<f64>| hidden.iter().any(|disc| disc.covers(point));
@@ -215,6 +228,7 @@ fn follow(
         measured
             .push(midpoint.filter(|point| !inside_a_peg(point, band, footprint_m) && !held(point)));
     }
+    drop_islands(&mut measured);
     let visible = measured.iter().filter(|m| m.is_some()).count();
     let hidden_share = 1.0 - visible as f64 / n.max(1) as f64;
     if visible < 3 || hidden_share > MAX_HIDDEN_SHARE {
@@ -265,17 +279,11 @@ fn inside_a_peg(point: &Point2<f64>, band: &BandSpec, footprint_m: f64) -> bool 
 /// (|s| ≤ search radius), when a stroke of about the band's width is found
 /// there.
 fn edges_midpoint(
-    origin: Point2<f64>,
-    normal: Vector2<f64>,
+    samples: &[Option<bool>],
+    steps: i64,
     step: f64,
-    search_radius_m: f64,
     band_width_m: f64,
-    is_band: &dyn Fn(&Point2<f64>) -> Option<bool>,
-) -> Option<Point2<f64>> {
-    let steps = (search_radius_m / step).ceil() as i64;
-    let samples: Vec<Option<bool>> = (-steps..=steps)
-        .map(|k| is_band(&(origin + normal * (k as f64 * step))))
-        .collect();
+) -> Option<f64> {
     // Runs of band samples; take the one nearest the prior position.
     let mut best: Option<(f64, f64)> = None;
     let mut k = 0usize;
@@ -305,7 +313,81 @@ fn edges_midpoint(
             best = Some((centre, run_width));
         }
     }
-    best.map(|(centre, _)| origin + normal * centre)
+    best.map(|(centre, _)| centre)
+}
+
+/// Whether the mask is set at `origin + normal · k · step` for k in
+/// −`steps`..=`steps` (`None` outside the image). The plane maps to the
+/// image smoothly over a search this short: the points are projected every
+/// [`KNOT_SAMPLES`] samples and the pixels between interpolated (a
+/// hundredth of a pixel off at most), which makes following several times
+/// cheaper than projecting every sample.
+fn samples_across(
+    origin: Point2<f64>,
+    normal: Vector2<f64>,
+    step: f64,
+    steps: i64,
+    pixel_of: &dyn Fn(Point2<f64>) -> Option<Point2<f64>>,
+    is_band_pixel: &dyn Fn(Point2<f64>) -> Option<bool>,
+) -> Vec<Option<bool>> {
+    /// Samples between two projected knots.
+    const KNOT_SAMPLES: i64 = 8;
+    let at = |k: i64| origin + normal * (k as f64 * step);
+    let mut samples = Vec::with_capacity((2 * steps + 1) as usize);
+    let mut k = -steps;
+    while k <= steps {
+        let knot_end = (k + KNOT_SAMPLES).min(steps);
+        match (pixel_of(at(k)), pixel_of(at(knot_end))) {
+            (Some(first), Some(last)) if knot_end > k => {
+                let span = (knot_end - k) as f64;
+                for j in k..knot_end {
+                    let t = (j - k) as f64 / span;
+                    samples.push(is_band_pixel(first + (last - first) * t));
+                }
+            }
+            _ => {
+                for j in k..knot_end.max(k + 1) {
+                    samples.push(pixel_of(at(j)).and_then(is_band_pixel));
+                }
+            }
+        }
+        k = knot_end.max(k + 1);
+        if k == steps {
+            samples.push(pixel_of(at(k)).and_then(is_band_pixel));
+            break;
+        }
+    }
+    samples
+}
+
+/// Forgets measured nodes in runs of fewer than [`MIN_ISLAND_NODES`]
+/// between hidden stretches: a lone stroke inside a tool's shadow (its
+/// edge, a glint) is not the band to bridge from, and would cut the
+/// straight run a hidden apex is placed by.
+fn drop_islands(measured: &mut [Option<Point2<f64>>]) {
+    let n = measured.len();
+    let Some(hidden) = measured.iter().position(Option::is_none) else {
+        return;
+    };
+    // Walk once round from a hidden node, measuring each run of nodes.
+    let mut k = 1;
+    while k <= n {
+        let start = (hidden + k) % n;
+        if measured[start].is_none() {
+            k += 1;
+            continue;
+        }
+        let mut length = 0;
+        while length < n && measured[(start + length) % n].is_some() {
+            length += 1;
+        }
+        if length < MIN_ISLAND_NODES {
+            for j in 0..length {
+                measured[(start + j) % n] = None;
+            }
+        }
+        k += length;
+    }
 }
 
 /// The loop through the measured nodes, each hidden stretch bridged the
@@ -569,4 +651,63 @@ fn gap_at(raw: &ClosedLoop, gaps: &[f64], arc: f64) -> f64 {
         walked += length;
     }
     gaps.last().copied().unwrap_or(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Rotation3, Translation3, UnitQuaternion};
+    use std::cell::RefCell;
+
+    /// The interpolated samples land where projecting each one would, to a
+    /// hundredth of a pixel, even near the corner of a distorted lens.
+    #[test]
+    fn interpolated_samples_are_where_projected_ones_are() {
+        let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[-0.3, 0.12, 0.001, -0.001]);
+        let looking_down = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+            1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+        ));
+        let board_from_camera = Pose::from_parts(
+            Translation3::new(0.0, 0.0, 0.6),
+            UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), 0.3)
+                * UnitQuaternion::from_rotation_matrix(&looking_down),
+        );
+        let camera_from_board = board_from_camera.inverse();
+        let pixel_of = |point: Point2<f64>| {
+            camera.project(&(camera_from_board * Point3::new(point.x, point.y, 0.01)))
+        };
+        let looked_at = RefCell::new(Vec::new());
+        let record = |pixel: Point2<f64>| {
+            looked_at.borrow_mut().push(pixel);
+            Some(false)
+        };
+        let (origin, normal, step, steps) =
+            (Point2::new(0.2, 0.15), Vector2::new(0.6, 0.8), 0.3e-3, 54);
+        let samples = samples_across(origin, normal, step, steps, &pixel_of, &record);
+        assert_eq!(samples.len(), (2 * steps + 1) as usize);
+        for (k, pixel) in (-steps..=steps).zip(looked_at.borrow().iter()) {
+            let exact = pixel_of(origin + normal * (k as f64 * step)).unwrap();
+            assert!(
+                (pixel - exact).norm() < 0.01,
+                "sample {k}: {pixel:?} vs {exact:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn lone_measured_nodes_between_hidden_stretches_are_dropped() {
+        let point = Some(Point2::new(0.0, 0.0));
+        let pattern = "##..#...###...#####.##";
+        let mut measured: Vec<Option<Point2<f64>>> = pattern
+            .chars()
+            .map(|c| if c == '#' { point } else { None })
+            .collect();
+        drop_islands(&mut measured);
+        let kept: String = measured
+            .iter()
+            .map(|m| if m.is_some() { '#' } else { '.' })
+            .collect();
+        // The run wrapping round the end ("##" + "##") is four long: kept.
+        assert_eq!(kept, "##......###...#####.##");
+    }
 }

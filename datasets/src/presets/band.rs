@@ -774,6 +774,8 @@ impl BandRenderer {
         let order = &unpulled.order;
         let first = rng.gen_range(0..order.len());
         let reach_of = |radius: f64| radius + options.band_width_m / 2.0;
+        let unpulled_polygon: Vec<[f64; 2]> =
+            unpulled.sample(0.001).iter().map(|p| [p.x, p.y]).collect();
         for offset in 0..order.len() {
             let (from, to) = (
                 order[(first + offset) % order.len()],
@@ -807,8 +809,6 @@ impl BandRenderer {
                     && TautLoop::around(&pulled, options.band_width_m).is_ok_and(|band| {
                         let samples = band.sample(0.001);
                         let polygon: Vec<[f64; 2]> = samples.iter().map(|p| [p.x, p.y]).collect();
-                        let unpulled_polygon: Vec<[f64; 2]> =
-                            unpulled.sample(0.001).iter().map(|p| [p.x, p.y]).collect();
                         band.order.len() == circles.len() + 1
                             && options.pegs.iter().all(|peg| {
                                 let centre = Point2::new(peg.center[0], peg.center[1]);

@@ -12,7 +12,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use rig::BandSpec;
 
-use crate::extract::{opencv, pixel_footprint_m, range_mask};
+use crate::extract::{close_mask, opencv, pixel_footprint_m, range_mask};
 use crate::{BandError, ClosedLoop};
 
 /// More than this share of the board area in the rig's band colour, and
@@ -36,9 +36,11 @@ pub(crate) struct ColourModel {
     saturation_floor: Option<u8>,
 }
 
-/// One frame's colour images: its HSV and the band mask from them.
+/// One frame's colour images: its HSV, the pixels in the rig's ranges, and
+/// the band mask from them.
 pub(crate) struct ColourFrame {
     pub hsv: Mat,
+    pub in_range: Mat,
     pub mask: Mat,
 }
 
@@ -61,12 +63,13 @@ impl ColourModel {
             self.saturation_floor = board_split(&hsv, &in_range, camera, board_from_camera, band)?;
         }
         let mask = match self.saturation_floor {
-            Some(floor) => above_floor(&hsv, &in_range, floor)?,
-            None => in_range,
+            Some(floor) => close_mask(&above_floor(&hsv, &in_range, floor)?)?,
+            None => close_mask(&in_range)?,
         };
         Ok(ColourFrame {
-            mask: crate::extract::close_mask(&mask)?,
+            mask,
             hsv,
+            in_range,
         })
     }
 
@@ -83,18 +86,21 @@ impl ColourModel {
         band: &BandSpec,
     ) -> Result<(), BandError> {
         let samples = Samples::new(&frame.hsv)?;
+        let in_rig_range = frame.in_range.data_bytes().map_err(opencv("range mask"))?;
         let camera_from_board = board_from_camera.inverse();
+        // A point's saturation, and whether the rig's ranges take it for band.
         let pixel_of = |point: Point2<f64>| {
             camera
                 .project(&(camera_from_board * Point3::new(point.x, point.y, band.height_m)))
-                .and_then(|pixel| samples.hsv_at(pixel))
+                .and_then(|pixel| samples.index_at(pixel))
+                .map(|index| (samples.saturation(index), in_rig_range[index] != 0))
         };
         let offset = 0.5 * band.width_m
             + (BOARD_SAMPLE_OFFSET_WIDTHS * band.width_m)
                 .max(3.0 * pixel_footprint_m(camera, board_from_camera, band.height_m));
         let nodes = &centreline.points_in_board;
         let n = nodes.len();
-        let mut on_band = Vec::with_capacity(n);
+        let mut band_saturation = Vec::with_capacity(n);
         let mut beside = Vec::with_capacity(2 * n);
         for i in 0..n {
             let Some(tangent) = (nodes[(i + 1) % n] - nodes[(i + n - 1) % n]).try_normalize(1e-12)
@@ -102,32 +108,24 @@ impl ColourModel {
                 continue;
             };
             let normal = Vector2::new(-tangent.y, tangent.x);
-            if let Some(hsv) = pixel_of(nodes[i]) {
-                on_band.push(hsv);
+            if let Some((saturation, _)) = pixel_of(nodes[i]) {
+                band_saturation.push(saturation);
             }
             for side in [-1.0, 1.0] {
-                if let Some(hsv) = pixel_of(nodes[i] + normal * (side * offset)) {
-                    beside.push(hsv);
+                if let Some(sample) = pixel_of(nodes[i] + normal * (side * offset)) {
+                    beside.push(sample);
                 }
             }
         }
-        let in_rig_range = |hsv: &[u8; 3]| {
-            band.colour.iter().any(|range| {
-                (0..3).all(|c| {
-                    f64::from(hsv[c]) >= range.low[c] && f64::from(hsv[c]) <= range.high[c]
-                })
-            })
-        };
         // Only the board pixels the rig's ranges take for band need a floor.
         let board_in_range: Vec<u8> = beside
             .iter()
-            .filter(|hsv| in_rig_range(hsv))
-            .map(|hsv| hsv[1])
+            .filter(|(_, in_range)| *in_range)
+            .map(|(saturation, _)| *saturation)
             .collect();
         if (board_in_range.len() as f64) < 0.1 * beside.len() as f64 {
             return Ok(());
         }
-        let band_saturation: Vec<u8> = on_band.iter().map(|hsv| hsv[1]).collect();
         let (Some(band_low), Some(board_high)) = (
             quantile(&band_saturation, TAIL_SHARE),
             quantile(&board_in_range, 1.0 - TAIL_SHARE),
@@ -304,17 +302,13 @@ impl<'a> Samples<'a> {
         self.bytes[3 * index + 1]
     }
 
-    fn hsv_at(&self, pixel: Point2<f64>) -> Option<[u8; 3]> {
+    /// The pixel index (row-major) nearest `pixel`, inside the image.
+    fn index_at(&self, pixel: Point2<f64>) -> Option<usize> {
         let (u, v) = (pixel.x.round(), pixel.y.round());
         if u < 0.0 || v < 0.0 || u >= self.width as f64 || v >= self.height as f64 {
             return None;
         }
-        let index = 3 * (v as usize * self.width + u as usize);
-        Some([
-            self.bytes[index],
-            self.bytes[index + 1],
-            self.bytes[index + 2],
-        ])
+        Some(v as usize * self.width + u as usize)
     }
 }
 

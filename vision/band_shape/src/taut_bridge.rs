@@ -11,6 +11,8 @@
 
 use nalgebra::{Point2, Vector2};
 
+use crate::LoopPiece;
+
 /// Spacing of the samples on a wrapped peg's circle, metres.
 const ARC_SPACING_M: f64 = 0.5e-3;
 
@@ -88,23 +90,37 @@ pub(crate) fn taut_bridge(
         far_end,
         to_local_direction(end_heading, x_axis, y_axis),
     );
-    // Where the two straight runs meet outward, when they turn enough.
-    let apex = straight_runs.and_then(|((leaving_at, leaving), (arriving_at, arriving))| {
-        let turn = leaving.angle(&arriving);
-        let leaving = to_local_direction(leaving, x_axis, y_axis);
-        let arriving = to_local_direction(arriving, x_axis, y_axis);
-        (turn >= APEX_MIN_TURN_RAD)
-            .then(|| heading_corner(local(leaving_at), leaving, local(arriving_at), arriving))
+    // The straight runs in the chord's frame, and where they meet outward
+    // when they turn enough.
+    let local_runs = straight_runs.map(|((leaving_at, leaving), (arriving_at, arriving))| {
+        (
+            (
+                local(leaving_at),
+                to_local_direction(leaving, x_axis, y_axis).normalize(),
+            ),
+            (
+                local(arriving_at),
+                to_local_direction(arriving, x_axis, y_axis).normalize(),
+            ),
+        )
+    });
+    let apex = local_runs.and_then(|((leaving_at, leaving), (arriving_at, arriving))| {
+        (leaving.angle(&arriving) >= APEX_MIN_TURN_RAD)
+            .then(|| heading_corner(leaving_at, leaving, arriving_at, arriving))
             .flatten()
+            .map(|apex| (apex, (leaving_at, leaving), (arriving_at, arriving)))
     });
     // A peg reaching into either corner is what turns the band there (a
     // peg whose top hides a short wrap leaves visible ends on its circle,
     // the peg's centre on the chord's inner side, the chord just clear of
     // it by the ends' own scatter).
     let reaches_corner = |peg: &Obstacle| {
-        [corner, apex].iter().flatten().any(|corner| {
-            distance_to_triangle(peg.centre, *corner, length) < peg.reach + PEG_NEAR_CORNER_M
-        })
+        [corner, apex.map(|(apex, ..)| apex)]
+            .iter()
+            .flatten()
+            .any(|corner| {
+                distance_to_triangle(peg.centre, *corner, length) < peg.reach + PEG_NEAR_CORNER_M
+            })
     };
     let pegs: Vec<Obstacle> = obstacles
         .iter()
@@ -156,7 +172,7 @@ pub(crate) fn taut_bridge(
     // Nothing known wraps: a pull, its apex where the runs meet; a gripper
     // tip inside that corner, as far from both runs, is what the band turns
     // round (its reach is that distance: the runs are tangent to it).
-    let Some(apex) = apex else {
+    let Some((apex, (leaving_at, leaving), (arriving_at, arriving))) = apex else {
         // Runs too short to pin an apex: round a tip holding the band
         // outside the chord, as the kinematics place it.
         return outer_chain(&holding, length)
@@ -164,13 +180,6 @@ pub(crate) fn taut_bridge(
             .map(global)
             .collect();
     };
-    let ((leaving_at, leaving), (arriving_at, arriving)) =
-        straight_runs.unwrap_or(((start, start_heading), (end, end_heading)));
-    let (leaving_at, arriving_at) = (local(leaving_at), local(arriving_at));
-    let (leaving, arriving) = (
-        to_local_direction(leaving, x_axis, y_axis).normalize(),
-        to_local_direction(arriving, x_axis, y_axis).normalize(),
-    );
     let from_line = |point: Point2<f64>, through: Point2<f64>, direction: Vector2<f64>| {
         let offset = point - through;
         (offset.x * direction.y - offset.y * direction.x).abs()
@@ -262,14 +271,14 @@ fn distance_to_triangle(point: Point2<f64>, corner: Point2<f64>, length: f64) ->
     }
     let vertices = [Point2::new(0.0, 0.0), corner, Point2::new(length, 0.0)];
     (0..3)
-        .map(|k| distance_to_segment(point, vertices[k], vertices[(k + 1) % 3]))
+        .map(|k| {
+            LoopPiece::Segment {
+                a: vertices[k],
+                b: vertices[(k + 1) % 3],
+            }
+            .distance_to(&point)
+        })
         .fold(f64::MAX, f64::min)
-}
-
-fn distance_to_segment(point: Point2<f64>, a: Point2<f64>, b: Point2<f64>) -> f64 {
-    let along = b - a;
-    let t = ((point - a).dot(&along) / along.norm_squared().max(1e-18)).clamp(0.0, 1.0);
-    (point - (a + along * t)).norm()
 }
 
 /// True when `point` is inside the triangle (0, 0), `corner`, (length, 0).

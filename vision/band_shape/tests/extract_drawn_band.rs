@@ -48,6 +48,22 @@ fn band_spec(rig_pegs: &[(&str, f64, f64)]) -> rig::BandSpec {
     }
 }
 
+/// Four pegs at the corners of a 0.16 m square, counter-clockwise.
+const SQUARE_PEGS: [(&str, f64, f64); 4] = [
+    ("A", 0.08, 0.08),
+    ("B", -0.08, 0.08),
+    ("C", -0.08, -0.08),
+    ("D", 0.08, -0.08),
+];
+
+/// The spec's pegs as the circles a taut loop goes round.
+fn circles(spec: &rig::BandSpec) -> Vec<(Point2<f64>, f64)> {
+    spec.pegs
+        .iter()
+        .map(|p| (p.centre_in_board, p.radius_m))
+        .collect()
+}
+
 /// A camera 0.6 m above the board, looking down, slightly turned.
 fn board_from_camera() -> Pose {
     let looking_down = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
@@ -181,18 +197,8 @@ fn centreline_of_a_drawn_band_lies_within_a_quarter_millimetre_of_the_truth() {
 
 #[test]
 fn a_band_cut_by_a_tool_is_reported_lost_not_guessed() {
-    let pegs = [
-        ("A", 0.08, 0.08),
-        ("B", -0.08, 0.08),
-        ("C", -0.08, -0.08),
-        ("D", 0.08, -0.08),
-    ];
-    let spec = band_spec(&pegs);
-    let order: Vec<(Point2<f64>, f64)> = spec
-        .pegs
-        .iter()
-        .map(|p| (p.centre_in_board, p.radius_m))
-        .collect();
+    let spec = band_spec(&SQUARE_PEGS);
+    let order = circles(&spec);
     let truth = taut_loop(&order, WIDTH_M).unwrap();
     let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
     let pose = board_from_camera();
@@ -213,18 +219,8 @@ fn a_band_cut_by_a_tool_is_reported_lost_not_guessed() {
 
 #[test]
 fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
-    let pegs = [
-        ("A", 0.08, 0.08),
-        ("B", -0.08, 0.08),
-        ("C", -0.08, -0.08),
-        ("D", 0.08, -0.08),
-    ];
-    let spec = band_spec(&pegs);
-    let order: Vec<(Point2<f64>, f64)> = spec
-        .pegs
-        .iter()
-        .map(|p| (p.centre_in_board, p.radius_m))
-        .collect();
+    let spec = band_spec(&SQUARE_PEGS);
+    let order = circles(&spec);
     let truth = taut_loop(&order, WIDTH_M).unwrap();
     let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
     let pose = board_from_camera();
@@ -313,18 +309,8 @@ fn tracker_bridges_a_tool_over_the_band_and_recovers_after_losing_it() {
 /// (an O-ring, a tool's rubber pad) is not the band (issue 13).
 #[test]
 fn a_ring_much_wider_than_the_band_is_not_the_band() {
-    let pegs = [
-        ("A", 0.08, 0.08),
-        ("B", -0.08, 0.08),
-        ("C", -0.08, -0.08),
-        ("D", 0.08, -0.08),
-    ];
-    let spec = band_spec(&pegs);
-    let order: Vec<(Point2<f64>, f64)> = spec
-        .pegs
-        .iter()
-        .map(|p| (p.centre_in_board, p.radius_m))
-        .collect();
+    let spec = band_spec(&SQUARE_PEGS);
+    let order = circles(&spec);
     let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
     let pose = board_from_camera();
     let loop_ = taut_loop(&order, WIDTH_M).unwrap();
@@ -355,20 +341,10 @@ fn a_ring_much_wider_than_the_band_is_not_the_band() {
 /// tip the kinematics give), not cut across as a chord.
 #[test]
 fn a_pulled_band_whose_apex_a_tool_hides_is_bridged_to_the_apex() {
-    let pegs = [
-        ("A", 0.08, 0.08),
-        ("B", -0.08, 0.08),
-        ("C", -0.08, -0.08),
-        ("D", 0.08, -0.08),
-    ];
-    let spec = band_spec(&pegs);
+    let spec = band_spec(&SQUARE_PEGS);
     let apex = Point2::new(0.17, 0.0);
     // The tool's finger is thin: the band turns round a 1.5 mm circle.
-    let mut order: Vec<(Point2<f64>, f64)> = spec
-        .pegs
-        .iter()
-        .map(|p| (p.centre_in_board, p.radius_m))
-        .collect();
+    let mut order = circles(&spec);
     order.push((apex, 1.5e-3));
     let truth = taut_loop(&order, WIDTH_M).unwrap();
     let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);

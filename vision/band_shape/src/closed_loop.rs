@@ -72,6 +72,39 @@ impl ClosedLoop {
         self.distance_and_arc(point).0
     }
 
+    /// True when every vertex of `other` lies within `tolerance_m` of this
+    /// loop. Neighbouring vertices of `other` lie near neighbouring
+    /// segments here, so each search starts where the last one ended and
+    /// widens both ways: linear time for loops that run side by side.
+    pub fn holds_within(&self, other: &ClosedLoop, tolerance_m: f64) -> bool {
+        let n = self.points_in_board.len();
+        if n == 0 {
+            return other.is_empty();
+        }
+        let segment_distance = |k: usize, point: &Point2<f64>| {
+            let a = self.points_in_board[k];
+            let along = self.points_in_board[(k + 1) % n] - a;
+            let length_sq = along.norm_squared();
+            let t = if length_sq > 0.0 {
+                ((point - a).dot(&along) / length_sq).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (a + along * t - point).norm()
+        };
+        let mut hint = 0;
+        other.points_in_board.iter().all(|point| {
+            let found = (0..n).find_map(|offset| {
+                let ahead = (hint + (offset + 1) / 2 * if offset % 2 == 1 { 1 } else { n - 1 }) % n;
+                (segment_distance(ahead, point) < tolerance_m).then_some(ahead)
+            });
+            if let Some(k) = found {
+                hint = k;
+            }
+            found.is_some()
+        })
+    }
+
     /// Even-odd point-in-polygon test.
     pub fn contains(&self, point: &Point2<f64>) -> bool {
         let mut inside = false;
@@ -166,5 +199,15 @@ mod tests {
         assert!(!loop_.contains(&Point2::new(1.5, 0.5)));
         assert!((loop_.distance_to(&Point2::new(0.5, 1.25)) - 0.25).abs() < 1e-12);
         assert_eq!(loop_.densified(0.1).len(), 40);
+        let fine = loop_.densified(0.01);
+        assert!(loop_.holds_within(&fine, 1e-9) && fine.holds_within(&loop_, 1e-9));
+        let grown = ClosedLoop::counter_clockwise(
+            fine.points_in_board
+                .iter()
+                .map(|p| Point2::new(0.5, 0.5) + (p - Point2::new(0.5, 0.5)) * 1.1)
+                .collect(),
+        );
+        // The grown corners lie 0.05·√2 off the square.
+        assert!(loop_.holds_within(&grown, 0.071) && !loop_.holds_within(&grown, 0.06));
     }
 }

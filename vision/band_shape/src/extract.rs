@@ -11,6 +11,7 @@ use rig::BandSpec;
 
 use crate::hidden::{blank_hidden, HiddenDisc};
 use crate::plausibility::{implausible_band, PegCheck};
+use crate::point_grid::PointGrid;
 use crate::ClosedLoop;
 
 /// Spacing of the reported centreline, metres (the contract allows 5 mm).
@@ -23,6 +24,9 @@ const BRIDGE_PEG_WIDTHS: [f64; 3] = [1.5, 4.0, 8.0];
 const RING_WIDTH_TOLERANCE: f64 = 0.6;
 /// Smallest ring worth calling a band, as a share of the image's pixels.
 const MIN_RING_AREA_SHARE: f64 = 1e-4;
+/// How far along the inner outline the point nearest an outer one may
+/// move from the last one's, metres.
+const NEAREST_WINDOW_M: f64 = 0.03;
 
 /// Failures of OpenCV calls (not of the band: those are [`BandOutcome::Lost`]).
 #[derive(Debug, thiserror::Error)]
@@ -343,8 +347,12 @@ fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) 
     let count = inner_points.len();
     let squared = |a: &Point2<f64>, b: &Point2<f64>| (a - b).norm_squared();
     // Both outlines run counter-clockwise side by side, so the nearest inner
-    // point advances with the outer one: search a window round the last.
-    let window = (count / 16).max(16);
+    // point advances with the outer one: search a window round the last
+    // (wide enough for the inner outline's arc round a peg it wraps while
+    // the outer one turns a corner).
+    let window = ((NEAREST_WINDOW_M / footprint_m.max(0.2e-3)).ceil() as usize)
+        .max(16)
+        .min(count / 2);
     let mut midpoints = Vec::with_capacity(outer.len());
     let mut last: Option<usize> = None;
     for point in &outer.points_in_board {
@@ -375,18 +383,18 @@ fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) 
     // uncertainty is their scatter over their count, floored by the pixel
     // quantisation of two edges (σ = footprint / √12 each, averaged).
     let floor = footprint_m * footprint_m / 24.0;
+    let grid = PointGrid::new(&raw.points_in_board, NODE_SPACING_M);
     let covariances = nodes
         .points_in_board
         .iter()
         .map(|node| {
-            let near: Vec<f64> = raw
-                .points_in_board
-                .iter()
-                .map(|p| (p - node).norm())
-                .filter(|d| *d < NODE_SPACING_M)
-                .collect();
-            let scatter = near.iter().map(|d| d * d).sum::<f64>() / near.len().max(1) as f64;
-            let variance = (scatter / near.len().max(1) as f64).max(floor);
+            let (mut near, mut sum_sq) = (0usize, 0.0);
+            grid.for_each_within(node, NODE_SPACING_M, |distance| {
+                near += 1;
+                sum_sq += distance * distance;
+            });
+            let scatter = sum_sq / near.max(1) as f64;
+            let variance = (scatter / near.max(1) as f64).max(floor);
             Matrix2::identity() * variance
         })
         .collect();
@@ -398,10 +406,17 @@ fn centreline_between(outer: &ClosedLoop, inner: &ClosedLoop, footprint_m: f64) 
 
 /// The loop resampled at equal arc-length steps of at most `spacing_m`.
 pub(crate) fn resample(loop_: &ClosedLoop, spacing_m: f64) -> ClosedLoop {
+    resample_with_arcs(loop_, spacing_m).0
+}
+
+/// [`resample`], with each new node's arc length along `loop_` (from its
+/// first vertex): what a per-vertex quantity of `loop_` is read at.
+pub(crate) fn resample_with_arcs(loop_: &ClosedLoop, spacing_m: f64) -> (ClosedLoop, Vec<f64>) {
     let length = loop_.length_m();
     let count = (length / spacing_m).ceil().max(3.0) as usize;
     let step = length / count as f64;
     let mut points = Vec::with_capacity(count);
+    let mut arcs = Vec::with_capacity(count);
     let mut target = 0.0;
     let mut walked = 0.0;
     for (a, b) in loop_.segments() {
@@ -413,9 +428,14 @@ pub(crate) fn resample(loop_: &ClosedLoop, spacing_m: f64) -> ClosedLoop {
                 0.0
             };
             points.push(a + (b - a) * t);
+            arcs.push(target);
             target += step;
         }
         walked += segment;
     }
-    ClosedLoop::counter_clockwise(points)
+    let resampled = ClosedLoop::counter_clockwise(points.clone());
+    if resampled.points_in_board != points {
+        arcs.reverse();
+    }
+    (resampled, arcs)
 }

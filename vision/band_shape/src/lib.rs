@@ -20,6 +20,7 @@ mod hidden;
 mod learn_colour;
 mod pegs;
 mod plausibility;
+mod point_grid;
 mod shape_error;
 mod taut_bridge;
 mod taut_loop;

@@ -11,7 +11,9 @@ use opencv::prelude::*;
 use rig::BandSpec;
 
 use crate::colour_model::ColourModel;
-use crate::extract::{extract_from_mask, opencv, pixel_footprint_m, resample, NODE_SPACING_M};
+use crate::extract::{
+    extract_from_mask, opencv, pixel_footprint_m, resample_with_arcs, NODE_SPACING_M,
+};
 use crate::hidden::HiddenDisc;
 use crate::plausibility::{implausible_band, PegCheck};
 use crate::taut_bridge::{taut_bridge, Ends, Obstacle};
@@ -142,11 +144,7 @@ impl BandTracker {
             )? {
                 BandOutcome::Tracked(better) => {
                     // Settled: the next round would measure the same edges.
-                    let settled = better
-                        .centreline
-                        .points_in_board
-                        .iter()
-                        .all(|point| found.centreline.distance_to(point) < SETTLED_M);
+                    let settled = found.centreline.holds_within(&better.centreline, SETTLED_M);
                     found = better;
                     if settled {
                         break;
@@ -245,17 +243,14 @@ fn follow(
     if flipped {
         gaps.reverse();
     }
-    let centreline = resample(&raw, NODE_SPACING_M);
+    let (centreline, arcs) = resample_with_arcs(&raw, NODE_SPACING_M);
     // Two edges each quantised to a pixel: σ² = footprint² / 24 per node;
     // more where the measured nodes scatter more than that (weak colour
     // contrast against a saturated board, noise).
     let floor = (footprint_m * footprint_m / 24.0).max(measured_scatter_sq(&measured));
-    let covariances = centreline
-        .points_in_board
-        .iter()
-        .map(|node| {
-            let (_, arc) = raw.distance_and_arc(node);
-            let gap = gap_at(&raw, &gaps, arc);
+    let covariances = gaps_at(&raw, &gaps, &arcs)
+        .into_iter()
+        .map(|gap| {
             let sigma = floor.sqrt() + HIDDEN_SIGMA_PER_METRE * gap;
             Matrix2::identity() * sigma * sigma
         })
@@ -634,23 +629,37 @@ fn append_with_gaps(bridge: &[Point2<f64>], points: &mut Vec<Point2<f64>>, gaps:
     }
 }
 
-/// The gap (distance to the nearest measured node) at arc length `arc` of
-/// `raw`, whose vertex `k` has gap `gaps[k]`.
-fn gap_at(raw: &ClosedLoop, gaps: &[f64], arc: f64) -> f64 {
-    let mut walked = 0.0;
-    for (k, (a, b)) in raw.segments().enumerate() {
-        let length = (b - a).norm();
-        if arc <= walked + length {
+/// The gap (see [`fill_hidden`]) at each of `arcs` along `raw`, linearly
+/// between its vertices' gaps.
+fn gaps_at(raw: &ClosedLoop, gaps: &[f64], arcs: &[f64]) -> Vec<f64> {
+    // Arc length at the start of each segment.
+    let starts: Vec<f64> = raw
+        .segments()
+        .scan(0.0, |walked, (a, b)| {
+            let start = *walked;
+            *walked += (b - a).norm();
+            Some(start)
+        })
+        .collect();
+    let n = gaps.len();
+    arcs.iter()
+        .map(|&arc| {
+            let k = starts
+                .partition_point(|&start| start <= arc)
+                .saturating_sub(1);
+            if n == 0 || k >= n {
+                return gaps.last().copied().unwrap_or(0.0);
+            }
+            let (a, b) = (raw.points_in_board[k], raw.points_in_board[(k + 1) % n]);
+            let length = (b - a).norm();
             let t = if length > 0.0 {
-                (arc - walked) / length
+                ((arc - starts[k]) / length).clamp(0.0, 1.0)
             } else {
                 0.0
             };
-            return gaps[k] * (1.0 - t) + gaps[(k + 1) % gaps.len()] * t;
-        }
-        walked += length;
-    }
-    gaps.last().copied().unwrap_or(0.0)
+            gaps[k] * (1.0 - t) + gaps[(k + 1) % n] * t
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -94,9 +94,15 @@ impl ClosedLoop {
         };
         let mut hint = 0;
         other.points_in_board.iter().all(|point| {
+            // Segments hint, hint + 1, hint − 1, hint + 2, …
             let found = (0..n).find_map(|offset| {
-                let ahead = (hint + (offset + 1) / 2 * if offset % 2 == 1 { 1 } else { n - 1 }) % n;
-                (segment_distance(ahead, point) < tolerance_m).then_some(ahead)
+                let reach = offset.div_ceil(2);
+                let k = if offset % 2 == 1 {
+                    (hint + reach) % n
+                } else {
+                    (hint + n - reach % n) % n
+                };
+                (segment_distance(k, point) < tolerance_m).then_some(k)
             });
             if let Some(k) = found {
                 hint = k;

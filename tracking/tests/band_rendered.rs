@@ -106,6 +106,33 @@ fn a_band_on_a_saturated_board_in_changing_light_meets_the_bars() {
     assert!(worst <= 3.0, "worst Hausdorff {worst:.2} mm");
 }
 
+/// The band re-wrapped round one more peg between two frames of a static
+/// camera (issue 13): most of the loop stays where it was, the stretch
+/// that moved lies 10–30 mm off the last loop, beyond where following
+/// looks. Bridged as hidden it would be a chord across the new corner;
+/// the band-coloured stroke the followed loop does not explain sends the
+/// tracker to find the band afresh.
+#[test]
+fn a_band_rewrapped_round_one_more_peg_is_found_afresh() {
+    let shape = |names: &[&str]| names.iter().map(|name| (*name).to_string()).collect();
+    for seed in [8100, 8101] {
+        let options = BandOptions {
+            frames: 6,
+            seed,
+            static_camera: true,
+            shapes: vec![
+                shape(&["C", "M", "J", "F"]),
+                shape(&["C", "M", "J", "A", "F"]),
+            ],
+            frames_per_shape: 1,
+            tool_probability: 0.0,
+            ..BandOptions::default()
+        };
+        let worst = band_scene_meets_the_bars(&options, TipsGiven::No);
+        assert!(worst <= 3.0, "seed {seed}: worst Hausdorff {worst:.2} mm");
+    }
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,

@@ -87,7 +87,14 @@ pub(crate) fn extract_from_mask(
     hidden: &[HiddenDisc],
 ) -> Result<BandOutcome, BandError> {
     let mut mask = colour.try_clone().map_err(opencv("clone"))?;
-    blank_hidden(&mut mask, camera, board_from_camera, band.height_m, hidden)?;
+    blank_hidden(
+        &mut mask,
+        Point::new(0, 0),
+        camera,
+        board_from_camera,
+        band.height_m,
+        hidden,
+    )?;
     let found = ring_in_mask(&mask, camera, board_from_camera, band, 0.0)?;
     if matches!(found, BandOutcome::Tracked(_)) {
         return Ok(found);

@@ -31,9 +31,10 @@ impl HiddenDisc {
 }
 
 /// Blanks the image of every disc (on the plane `z = height_m` of the board)
-/// out of a band mask.
+/// out of a band mask whose top-left pixel is the image's `origin`.
 pub(crate) fn blank_hidden(
     mask: &mut Mat,
+    origin: Point,
     camera: &CameraModel,
     board_from_camera: &Pose,
     height_m: f64,
@@ -62,7 +63,7 @@ pub(crate) fn blank_hidden(
             Scalar::all(0.0),
             imgproc::LINE_8,
             0,
-            Point::new(0, 0),
+            Point::new(-origin.x, -origin.y),
         )
         .map_err(opencv("fillPoly"))?;
     }

@@ -25,6 +25,7 @@ mod shape_error;
 mod taut_bridge;
 mod taut_loop;
 mod tracker;
+mod unexplained;
 
 pub use closed_loop::ClosedLoop;
 pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};

@@ -17,6 +17,7 @@ use crate::extract::{
 use crate::hidden::HiddenDisc;
 use crate::plausibility::{implausible_band, PegCheck};
 use crate::taut_bridge::{taut_bridge, Ends, Obstacle};
+use crate::unexplained::unexplained_stroke_m;
 use crate::{BandError, BandEstimate, BandOutcome, ClosedLoop};
 
 /// How far a node looks across the band for its edges, metres: the band
@@ -46,6 +47,10 @@ const HIDDEN_SIGMA_PER_METRE: f64 = 0.25;
 /// pixel's footprint where that is more; a run round a peg is off its
 /// chord by more than a millimetre over five nodes).
 const STRAIGHT_RUN_TOLERANCE_M: f64 = 0.3e-3;
+/// Longest band-coloured stroke touching a loop outside it that the loop
+/// may leave unexplained, as metres of band (slivers where the loop is a
+/// little off, a frayed edge; a stretch the band moved to is longer).
+const MAX_UNEXPLAINED_M: f64 = 10e-3;
 /// Fewest visible nodes (2 mm apart) of a straight run that can pin a
 /// hidden apex.
 const APEX_RUN_NODES: usize = 5;
@@ -72,25 +77,29 @@ impl BandTracker {
         let colour = self.colour.frame(image, camera, board_from_camera, band)?;
         let mask = &colour.mask;
         let outcome = match &self.prior {
-            Some(prior) => match plausible(
-                follow(
-                    prior,
-                    mask,
-                    camera,
-                    board_from_camera,
+            Some(prior) => {
+                let followed = plausible(
+                    follow(
+                        prior,
+                        mask,
+                        camera,
+                        board_from_camera,
+                        band,
+                        hidden,
+                        SEARCH_RADIUS_M,
+                    )?,
                     band,
-                    hidden,
-                    SEARCH_RADIUS_M,
-                )?,
-                band,
-            ) {
-                tracked @ BandOutcome::Tracked(_) => tracked,
-                // The band may have jumped: look for the whole ring.
-                lost => match self.find(mask, camera, board_from_camera, band, hidden)? {
+                );
+                match explained(followed, mask, camera, board_from_camera, band, hidden)? {
                     tracked @ BandOutcome::Tracked(_) => tracked,
-                    BandOutcome::Lost { .. } => lost,
-                },
-            },
+                    // The band may have jumped, or moved where following
+                    // does not look: find the whole ring afresh.
+                    lost => match self.find(mask, camera, board_from_camera, band, hidden)? {
+                        tracked @ BandOutcome::Tracked(_) => tracked,
+                        BandOutcome::Lost { .. } => lost,
+                    },
+                }
+            }
             None => self.find(mask, camera, board_from_camera, band, hidden)?,
         };
         let outcome = plausible(outcome, band);
@@ -158,8 +167,48 @@ impl BandTracker {
                 BandOutcome::Lost { .. } => break,
             }
         }
-        Ok(BandOutcome::Tracked(found))
+        explained(
+            BandOutcome::Tracked(found),
+            mask,
+            camera,
+            board_from_camera,
+            band,
+            hidden,
+        )
     }
+}
+
+/// `outcome`, unless the image holds a band-coloured stroke touching its
+/// loop that the loop does not explain: then lost, saying so.
+fn explained(
+    outcome: BandOutcome,
+    mask: &Mat,
+    camera: &CameraModel,
+    board_from_camera: &Pose,
+    band: &BandSpec,
+    hidden: &[HiddenDisc],
+) -> Result<BandOutcome, BandError> {
+    let BandOutcome::Tracked(estimate) = &outcome else {
+        return Ok(outcome);
+    };
+    let stroke_m = unexplained_stroke_m(
+        mask,
+        &estimate.centreline,
+        camera,
+        board_from_camera,
+        band,
+        hidden,
+    )?;
+    if stroke_m > MAX_UNEXPLAINED_M {
+        return Ok(BandOutcome::Lost {
+            reason: format!(
+                "a band-coloured stroke (about {:.0} mm of band) touches the loop but lies outside it: \
+                 the band moved where it could not be followed, or band-coloured clutter lies on it",
+                1e3 * stroke_m
+            ),
+        });
+    }
+    Ok(outcome)
 }
 
 /// `outcome`, unless its loop cannot be the band (off the board, round no

@@ -417,3 +417,80 @@ fn a_pulled_band_whose_apex_a_tool_hides_is_bridged_to_the_apex() {
         assert!(within >= 0.9, "{label}: {within}");
     }
 }
+
+/// A tool's two fingers pull a stretch of the band 4 cm out between two
+/// frames (issue 13): the stretch between the fingers is in plain view but
+/// lies where following does not look, so following alone bridges it as
+/// hidden, and the two runs into the fingers extended to where they meet
+/// overshoot it by centimetres. The band-coloured stroke that loop leaves
+/// unexplained sends the tracker to find the band afresh.
+#[test]
+fn a_stretch_pulled_beyond_the_followed_search_is_found_afresh() {
+    let spec = band_spec(&SQUARE_PEGS);
+    let pegs = circles(&spec);
+    let square = taut_loop(&pegs, WIDTH_M).unwrap();
+    // The fingers: not pegs of the rig, 1.5 mm round.
+    let finger = |x: f64| (Point2::new(x, 0.125), 0.0015);
+    let pulled = taut_loop(
+        &[
+            pegs[0],
+            finger(0.03),
+            finger(-0.03),
+            pegs[1],
+            pegs[2],
+            pegs[3],
+        ],
+        WIDTH_M,
+    )
+    .unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let mut tracker = band_shape::BandTracker::default();
+    let first = tracker
+        .update(&draw(&square, &camera, &pose), &camera, &pose, &spec, &[])
+        .unwrap();
+    assert!(matches!(first, BandOutcome::Tracked(_)));
+    let BandOutcome::Tracked(estimate) = tracker
+        .update(&draw(&pulled, &camera, &pose), &camera, &pose, &spec, &[])
+        .unwrap()
+    else {
+        panic!("the pulled band is plainly visible: found afresh");
+    };
+    let error = shape_error(&estimate.centreline, &pulled).unwrap();
+    eprintln!("pulled by two fingers: {error:?}");
+    assert!(error.hausdorff_mm < 3.0, "{error:?}");
+}
+
+/// A band-coloured ring (another rubber band) lying across the band: the
+/// band might run along either of its arcs, so no loop is reported as the
+/// band; the reason says what the image holds.
+#[test]
+fn a_band_coloured_ring_across_the_band_is_not_guessed_through() {
+    let spec = band_spec(&SQUARE_PEGS);
+    let square = taut_loop(&circles(&spec), WIDTH_M).unwrap();
+    let across = taut_loop(&[(Point2::new(0.0, 0.087), 0.012)], WIDTH_M).unwrap();
+    let camera = CameraModel::new(1000.0, 1000.0, 639.5, 479.5, &[]);
+    let pose = board_from_camera();
+    let mut image = draw(&square, &camera, &pose);
+    let ring = draw(&across, &camera, &pose);
+    let mut both = Mat::default();
+    opencv::core::min(&image, &ring, &mut both).unwrap();
+    image = both;
+    let mut tracker = band_shape::BandTracker::default();
+    // First as the first frame, then following the band found without it.
+    for prior in [None, Some(draw(&square, &camera, &pose))] {
+        if let Some(clean) = prior {
+            let first = tracker.update(&clean, &camera, &pose, &spec, &[]).unwrap();
+            assert!(matches!(first, BandOutcome::Tracked(_)));
+        }
+        match tracker.update(&image, &camera, &pose, &spec, &[]).unwrap() {
+            BandOutcome::Lost { reason } => {
+                assert!(reason.contains("outside it"), "{reason}")
+            }
+            BandOutcome::Tracked(estimate) => panic!(
+                "reported tracked: {:?}",
+                shape_error(&estimate.centreline, &square).unwrap()
+            ),
+        }
+    }
+}

@@ -2,8 +2,8 @@
 //! that camera sees, and described as the contract's `band` member.
 
 use band_shape::{
-    pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome, BandTracker, ClosedLoop,
-    HiddenDisc,
+    add_board_pose_uncertainty, pegs_inside, pegs_touched, shape_error, taut_loop, BandOutcome,
+    BandTracker, ClosedLoop, HiddenDisc,
 };
 use charuco::TargetOutcome;
 use geometry::{unit_quaternion_from_xyzw, Pose};
@@ -86,11 +86,20 @@ pub(crate) fn band_record(
             }
         })
         .collect();
-    let estimate = match tracker.update(image, camera_model, &board_from_camera, band, &hidden) {
+    let mut estimate = match tracker.update(image, camera_model, &board_from_camera, band, &hidden)
+    {
         Ok(BandOutcome::Tracked(estimate)) => estimate,
         Ok(BandOutcome::Lost { reason }) => return lost(reason, warnings),
         Err(error) => return lost(error.to_string(), warnings),
     };
+    // The board's own pose uncertainty moves the plane the band is mapped
+    // onto (a board placed by one marker: a millimetre far from it).
+    add_board_pose_uncertainty(
+        &mut estimate,
+        camera_model,
+        &board_estimate.camera_from_target,
+        band.height_m,
+    );
     let centreline = &estimate.centreline;
     let touched = pegs_touched(centreline, &band.pegs, band.width_m, TOUCH_TOLERANCE_M);
     let (target_reached, shape) = match &band.target {

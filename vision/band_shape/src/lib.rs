@@ -13,6 +13,7 @@
 //!   the first; loops are counter-clockwise seen from +z of the board (the
 //!   camera's side for a `marker_square` board), i.e. positive signed area.
 
+mod board_uncertainty;
 mod closed_loop;
 mod colour_model;
 mod extract;
@@ -27,6 +28,7 @@ mod taut_loop;
 mod tracker;
 mod unexplained;
 
+pub use board_uncertainty::add_board_pose_uncertainty;
 pub use closed_loop::ClosedLoop;
 pub use extract::{extract_band, BandError, BandEstimate, BandOutcome};
 pub use hidden::HiddenDisc;

@@ -496,8 +496,7 @@ fn fill_hidden(
                 1,
                 straightness,
             ));
-            let mut bridge = vec![point];
-            bridge.extend(taut_bridge(
+            let inner = taut_bridge(
                 Ends {
                     start: point,
                     start_heading,
@@ -507,9 +506,15 @@ fn fill_hidden(
                 },
                 &obstacles,
                 &pullers,
-            ));
+            );
+            // A bare chord is the band only if nothing pulls it hidden: the
+            // headings it left and came back with say how far off a hidden
+            // corner could be.
+            let headings = inner.is_empty().then_some((start_heading, end_heading));
+            let mut bridge = vec![point];
+            bridge.extend(inner);
             bridge.push(end);
-            append_with_gaps(&bridge, &mut points, &mut gaps);
+            append_with_gaps(&bridge, headings, &mut points, &mut gaps);
         }
         k += run + 1;
     }
@@ -655,12 +660,24 @@ fn line_fit(points: &[Point2<f64>]) -> (f64, Point2<f64>, Vector2<f64>) {
 
 /// Appends the interior points of `bridge` (its first and last are measured
 /// nodes) with their distance along the bridge to the nearer end.
-fn append_with_gaps(bridge: &[Point2<f64>], points: &mut Vec<Point2<f64>>, gaps: &mut Vec<f64>) {
+fn append_with_gaps(
+    bridge: &[Point2<f64>],
+    chord_headings: Option<(Vector2<f64>, Vector2<f64>)>,
+    points: &mut Vec<Point2<f64>>,
+    gaps: &mut Vec<f64>,
+) {
     let mut along = vec![0.0];
     for pair in bridge.windows(2) {
         along.push(along[along.len() - 1] + (pair[1] - pair[0]).norm());
     }
     let total = along[along.len() - 1];
+    let corner_offset = chord_headings.map(|(leaving, arriving)| {
+        let chord = (bridge[bridge.len() - 1] - bridge[0]).normalize();
+        (
+            off_chord_slope(leaving, chord),
+            off_chord_slope(arriving, chord),
+        )
+    });
     // Long straight pieces are split so their uncertainty grows smoothly.
     for (index, pair) in bridge.windows(2).enumerate() {
         let pieces = ((pair[1] - pair[0]).norm() / NODE_SPACING_M)
@@ -673,9 +690,31 @@ fn append_with_gaps(bridge: &[Point2<f64>], points: &mut Vec<Point2<f64>>, gaps:
             let t = piece as f64 / pieces as f64;
             let distance = along[index] + t * (along[index + 1] - along[index]);
             points.push(pair[0] + (pair[1] - pair[0]) * t);
-            gaps.push(distance.min(total - distance));
+            let mut gap = distance.min(total - distance);
+            // Where the headings would take a band pulled out of sight (the
+            // corner they make, δ off the chord), the node's 2σ reaches.
+            if let Some((leaving_slope, arriving_slope)) = corner_offset {
+                let offset = (distance * leaving_slope).min((total - distance) * arriving_slope);
+                gap = gap.max(offset / (2.0 * HIDDEN_SIGMA_PER_METRE));
+            }
+            gaps.push(gap);
         }
     }
+}
+
+/// How fast a band heading `heading` leaves the chord's line (`chord` a
+/// unit vector): the tangent of the angle between them, capped where the
+/// heading is nearly across it.
+fn off_chord_slope(heading: Vector2<f64>, chord: Vector2<f64>) -> f64 {
+    /// Steepest slope counted (80°): a heading across the chord is the
+    /// end's own curvature, not where the band goes.
+    const MAX_SLOPE: f64 = 5.7;
+    let Some(heading) = heading.try_normalize(1e-12) else {
+        return 0.0;
+    };
+    let along = heading.dot(&chord).abs().max(1e-9);
+    let across = (heading.x * chord.y - heading.y * chord.x).abs();
+    (across / along).min(MAX_SLOPE)
 }
 
 /// The gap (see [`fill_hidden`]) at each of `arcs` along `raw`, linearly

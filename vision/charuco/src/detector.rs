@@ -22,8 +22,8 @@ use crate::dictionary::CodeBook;
 use crate::edge_lines::{refine_corners, EdgeGeometry};
 use crate::gray_image::GrayImage;
 use crate::pnp::{
-    solve_pose, solve_pose_candidates, PointObservation, PoseEstimate, PoseRejection,
-    PoseSolverParams,
+    solve_pose, solve_pose_candidates, solve_single_marker_pose, PointObservation, PoseEstimate,
+    PoseRejection, PoseSolverParams,
 };
 use crate::saddle::{refine_saddle, SaddleWindow};
 use crate::CharucoError;
@@ -933,7 +933,14 @@ impl RigDetector {
         }
         let marker_points = model.marker_observations(seen.iter().copied());
         let Some(board) = model.spec.charuco() else {
-            result.outcome = if seen.len() < MIN_MARKERS_PER_TARGET {
+            result.outcome = if seen.len() == 1 {
+                // One marker: only when the image decides its planar flip.
+                outcome(solve_single_marker_pose(
+                    &marker_points,
+                    &self.camera,
+                    &self.params.solver,
+                ))
+            } else if seen.len() < MIN_MARKERS_PER_TARGET {
                 TargetOutcome::Rejected(PoseRejection::TooFewPoints {
                     found: marker_points.len(),
                     needed: 4 * MIN_MARKERS_PER_TARGET,

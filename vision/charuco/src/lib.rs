@@ -36,7 +36,7 @@ pub use edge_lines::{refine_corners, EdgeGeometry};
 pub use error::CharucoError;
 pub use gray_image::GrayImage;
 pub use pnp::{
-    solve_pose, solve_pose_candidates, PointObservation, PoseEstimate, PoseRejection,
-    PoseSolverParams,
+    solve_pose, solve_pose_candidates, solve_single_marker_pose, PointObservation, PoseEstimate,
+    PoseRejection, PoseSolverParams,
 };
 pub use saddle::{refine_saddle, SaddleWindow};

@@ -14,6 +14,16 @@ const MAX_ITERATIONS: usize = 30;
 /// The second-best solution must reproject this much worse than the best,
 /// else the target's pose is ambiguous (a planar "flip").
 const AMBIGUITY_RATIO: f64 = 1.5;
+/// The same for a target seen through a single marker, and the least
+/// corner σ its covariance assumes, px.
+const SINGLE_MARKER_AMBIGUITY_RATIO: f64 = 3.0;
+const SINGLE_MARKER_SIGMA_FLOOR_PX: f64 = 0.3;
+/// Residuals below this (RMS, px) do not decide between the two solutions.
+const SINGLE_MARKER_DECISIVE_PX: f64 = 0.1;
+/// How many rotation σ apart a single marker's two solutions must be
+/// (seen off-axis from the band camera they are ~40σ apart; face-on from
+/// afar, noise makes a rival ~10σ off that can reproject 3× worse).
+const SINGLE_MARKER_SEPARATION_SIGMAS: f64 = 15.0;
 /// Two solutions closer than this are the same solution, radians.
 const SAME_SOLUTION_RAD: f64 = 0.02;
 /// A point is an outlier beyond this many median residuals (about 4σ for
@@ -93,6 +103,52 @@ pub fn solve_pose(
         }
     }
     finish(observations, camera, params, best_pose)
+}
+
+/// The pose of a target seen through one marker (four corners), when the
+/// image decides between its two planar solutions: the other must reproject
+/// [`SINGLE_MARKER_AMBIGUITY_RATIO`] times worse (four corners leave two
+/// degrees of freedom to tell them apart, a looser ratio flips; a marker seen
+/// face-on from afar is refused). The residual σ̂ of two degrees of freedom
+/// says little: the covariance uses at least [`SINGLE_MARKER_SIGMA_FLOOR_PX`].
+pub fn solve_single_marker_pose(
+    observations: &[PointObservation],
+    camera: &CameraModel,
+    params: &PoseSolverParams,
+) -> Result<PoseEstimate, PoseRejection> {
+    let params = PoseSolverParams {
+        min_points: 4,
+        sigma_floor_px: params.sigma_floor_px.max(SINGLE_MARKER_SIGMA_FLOOR_PX),
+    };
+    let solutions = refined_solutions(observations, camera, &params)?;
+    let Some(&(best_pose, best_cost)) = solutions.first() else {
+        return Err(PoseRejection::NotConverged);
+    };
+    let rival = solutions.get(1).copied();
+    if let Some((_, other_cost)) = rival {
+        // Costs below the corner noise say nothing about which is right.
+        let floor = observations.len() as f64 * SINGLE_MARKER_DECISIVE_PX.powi(2);
+        let ratio = (other_cost / best_cost.max(floor)).sqrt();
+        if ratio < SINGLE_MARKER_AMBIGUITY_RATIO {
+            return Err(PoseRejection::Ambiguous { ratio });
+        }
+    }
+    let estimate = finish(observations, camera, &params, best_pose)?;
+    // Seen face-on, the two solutions are tilts the noise itself makes: the
+    // rival must be a distinct pose, many rotation σ from the best.
+    if let Some((rival_pose, _)) = rival {
+        let covariance = &estimate.camera_from_target.covariance;
+        let rotation_sigma = (covariance[(3, 3)] + covariance[(4, 4)] + covariance[(5, 5)]).sqrt();
+        let separation = rival_pose
+            .rotation
+            .angle_to(&estimate.camera_from_target.pose.rotation);
+        if separation < SINGLE_MARKER_SEPARATION_SIGMAS * rotation_sigma {
+            return Err(PoseRejection::Ambiguous {
+                ratio: separation / rotation_sigma.max(1e-12),
+            });
+        }
+    }
+    Ok(estimate)
 }
 
 /// Every distinct refined solution from the robust initialisation with its
@@ -380,6 +436,81 @@ mod tests {
             PoseSolverParams::default().sigma_floor_px,
             "noise-free residuals hit the floor"
         );
+    }
+
+    /// Accepted single-marker poses over noisy trials (a xorshift normal
+    /// generator), and how many were flipped (the board normal > 5° off).
+    fn single_marker_trials(
+        camera: &CameraModel,
+        truth: &Pose,
+        marker_centre: Point3<f64>,
+        marker_m: f64,
+        noise_px: f64,
+    ) -> (usize, usize) {
+        let l = marker_m / 2.0;
+        let corners: Vec<Point3<f64>> = [(-l, l), (l, l), (l, -l), (-l, -l)]
+            .iter()
+            .map(|(dx, dy)| marker_centre + nalgebra::Vector3::new(*dx, *dy, 0.0))
+            .collect();
+        let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (mut accepted, mut flipped) = (0, 0);
+        for _ in 0..300 {
+            let observations: Vec<PointObservation> = corners
+                .iter()
+                .map(|corner| {
+                    let pixel = camera.project(&(truth * corner)).expect("in front");
+                    let mut normal = || {
+                        noise_px
+                            * (-2.0 * uniform().ln()).sqrt()
+                            * (std::f64::consts::TAU * uniform()).cos()
+                    };
+                    PointObservation {
+                        point_in_target: *corner,
+                        pixel: pixel + nalgebra::Vector2::new(normal(), normal()),
+                    }
+                })
+                .collect();
+            if let Ok(estimate) =
+                solve_single_marker_pose(&observations, camera, &PoseSolverParams::default())
+            {
+                accepted += 1;
+                let normal_truth = truth.rotation * nalgebra::Vector3::z();
+                let normal = estimate.camera_from_target.pose.rotation * nalgebra::Vector3::z();
+                if normal_truth.angle(&normal) > 5f64.to_radians() {
+                    flipped += 1;
+                }
+            }
+        }
+        (accepted, flipped)
+    }
+
+    /// A board's one readable marker: seen off-axis from the band camera
+    /// (40 mm at a corner of the band board, 0.6 m above it) the image
+    /// decides the flip; face-on from 1 m (pitfall 6: OpenCV's single-marker
+    /// pose flips in a third of such frames) the pose is refused, never
+    /// flipped.
+    #[test]
+    fn a_single_marker_pose_is_given_only_where_the_image_decides_its_flip() {
+        let camera = CameraModel::new(1000.0, 1000.0, 640.0, 480.0, &[]);
+        let looking_down = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.3);
+        let band_view = Pose::from_parts(Translation3::new(0.0, 0.0, 0.6), looking_down);
+        let (accepted, flipped) =
+            single_marker_trials(&camera, &band_view, Point3::new(0.2, -0.18, 0.0), 0.04, 0.1);
+        assert_eq!(flipped, 0);
+        assert!(accepted > 250, "{accepted} of 300 accepted");
+        let face_on = Pose::from_parts(
+            Translation3::new(0.0, 0.0, 1.0),
+            UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+        );
+        let (accepted, flipped) =
+            single_marker_trials(&camera, &face_on, Point3::origin(), 0.0535, 0.3);
+        assert_eq!(flipped, 0, "{flipped} of {accepted} accepted poses flipped");
     }
 
     #[test]

@@ -133,6 +133,66 @@ fn a_band_rewrapped_round_one_more_peg_is_found_afresh() {
     }
 }
 
+/// A pull beside peg A whose apex the palm hides, where the straight run
+/// back out of the palm is a 4-node island (seed 9411, never used for
+/// tuning; issue 13): the hidden stretch is bridged as a chord that misses
+/// the apex by up to 17 mm. It is reported with a σ that reaches the corner
+/// the ends' headings make: no node more than 3 mm off lies outside its 2σ.
+#[test]
+fn a_missed_pulled_apex_is_reported_with_a_sigma_that_covers_it() {
+    let options = BandOptions {
+        frames: 12,
+        frames_per_shape: 6,
+        seed: 9411,
+        band_pull: true,
+        tool_probability: 0.0,
+        ..BandOptions::default()
+    };
+    let renderer = BandRenderer::new(&options).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("rig.toml"), renderer.rig_toml()).unwrap();
+    renderer
+        .intrinsics()
+        .write_opencv_yaml(&dir.path().join("top.yaml"))
+        .unwrap();
+    let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();
+    let mut tracker = RigTracker::new(rig, DetectorParams::default()).unwrap();
+    let mut farthest_mm: f64 = 0.0;
+    // The shape's first frame is found afresh, the next two followed.
+    for frame in 6..=8u64 {
+        let rendered = renderer.render_frame(frame).unwrap();
+        let image = bgr(&rendered.image);
+        let result = tracker.track_with_gripper_tips(
+            frame,
+            frame as f64,
+            &[("top".to_string(), &image)],
+            &[],
+        );
+        let band = result.record.band.unwrap();
+        assert_eq!(band.status, "tracked", "frame {frame}");
+        let truth = ClosedLoop::counter_clockwise(
+            rendered
+                .truth
+                .centreline
+                .iter()
+                .map(|p| Point2::new(p[0], p[1]))
+                .collect(),
+        );
+        for (point, covariance) in band.points.iter().zip(&band.covariance) {
+            let off = truth.distance_to(&Point2::new(point[0], point[1]));
+            let sigma = covariance[0].max(covariance[2]).sqrt();
+            farthest_mm = farthest_mm.max(1e3 * off);
+            assert!(
+                off <= 3e-3 || off <= 2.0 * sigma,
+                "frame {frame}: a node {:.1} mm off with σ {:.1} mm",
+                1e3 * off,
+                1e3 * sigma
+            );
+        }
+    }
+    eprintln!("farthest node {farthest_mm:.1} mm off, every one beyond 3 mm within its 2σ");
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,

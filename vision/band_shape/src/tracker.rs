@@ -692,10 +692,13 @@ fn append_with_gaps(
             points.push(pair[0] + (pair[1] - pair[0]) * t);
             let mut gap = distance.min(total - distance);
             // Where the headings would take a band pulled out of sight (the
-            // corner they make, δ off the chord), the node's 2σ reaches.
+            // corner they make, δ off the chord), the node's 1σ reaches: the
+            // headings come from a few nodes at the edge of what hides the
+            // band, and a short one is off by ten degrees (a corner 17 mm
+            // off where they made 14 mm, seed 9411).
             if let Some((leaving_slope, arriving_slope)) = corner_offset {
                 let offset = (distance * leaving_slope).min((total - distance) * arriving_slope);
-                gap = gap.max(offset / (2.0 * HIDDEN_SIGMA_PER_METRE));
+                gap = gap.max(offset / HIDDEN_SIGMA_PER_METRE);
             }
             gaps.push(gap);
         }

@@ -6,7 +6,7 @@ use band_shape::{
     BandTracker, ClosedLoop, HiddenDisc,
 };
 use charuco::TargetOutcome;
-use geometry::{unit_quaternion_from_xyzw, Pose};
+use geometry::{unit_quaternion_from_xyzw, Covariance6, Pose, PoseWithCovariance};
 use nalgebra::{Point2, Point3, Translation3};
 use opencv::core::Mat;
 use rig::{BandRecord, BandSpec, GripperTip, PoseRecord, Rig, ShapeErrorRecord};
@@ -62,10 +62,17 @@ pub(crate) fn band_record(
     ) else {
         return lost("no image from the band camera".into(), warnings);
     };
-    let TargetOutcome::Pose(board_estimate) = &view.detections.targets[band.board].outcome else {
-        return lost(format!("the band camera does not see {board:?}"), warnings);
+    // The board as this frame's view places it; else through the camera's
+    // place in the reference frame (a static camera's fused pose, or a
+    // camera related to one that sees the reference) and the board's.
+    let camera_from_board = match &view.detections.targets[band.board].outcome {
+        TargetOutcome::Pose(board_estimate) => board_estimate.camera_from_target,
+        _ => match placed_board(rig, &board, view, poses) {
+            Some(camera_from_board) => camera_from_board,
+            None => return lost(format!("the band camera does not see {board:?}"), warnings),
+        },
     };
-    let board_from_camera = board_estimate.camera_from_target.pose.inverse();
+    let board_from_camera = camera_from_board.pose.inverse();
     let placement = TipPlacement {
         rig,
         board_from_camera: &board_from_camera,
@@ -97,7 +104,7 @@ pub(crate) fn band_record(
     add_board_pose_uncertainty(
         &mut estimate,
         camera_model,
-        &board_estimate.camera_from_target,
+        &camera_from_board,
         band.height_m,
     );
     let centreline = &estimate.centreline;
@@ -175,6 +182,32 @@ impl TipPlacement<'_> {
             holds_band: (tip_in_board.z - band.height_m).abs() <= tip.radius,
         })
     }
+}
+
+/// `camera_from_board` for a band camera whose view does not place the
+/// board this frame: the camera's place in the reference frame composed
+/// with the board's (the board itself the reference, or placed this frame).
+fn placed_board(
+    rig: &Rig,
+    board: &str,
+    view: &CameraView,
+    poses: &[PoseRecord],
+) -> Option<PoseWithCovariance> {
+    let reference_from_camera = view.reference_from_camera.as_ref()?;
+    let reference_from_board = if rig.reference == board {
+        PoseWithCovariance::exact(Pose::identity())
+    } else {
+        let record = poses
+            .iter()
+            .find(|record| record.parent == rig.reference && record.child == board)?;
+        let covariance = Covariance6::from_row_slice(record.covariance.get(..36)?);
+        PoseWithCovariance::new(pose_of(record).ok()?, covariance)
+    };
+    Some(
+        reference_from_camera
+            .inverse()
+            .compose(&reference_from_board),
+    )
 }
 
 fn pose_of(record: &PoseRecord) -> Result<Pose, String> {

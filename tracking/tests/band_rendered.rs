@@ -193,6 +193,99 @@ fn a_missed_pulled_apex_is_reported_with_a_sigma_that_covers_it() {
     eprintln!("farthest node {farthest_mm:.1} mm off, every one beyond 3 mm within its 2σ");
 }
 
+/// A static top camera (`static = true`) whose board markers a tool
+/// covers in one frame (issue 13): the band is still found on the board
+/// the camera's fused pose places; without `static` that frame is lost.
+#[test]
+fn a_static_band_camera_places_the_band_when_its_markers_are_covered() {
+    let options = BandOptions {
+        frames: 4,
+        seed: 8200,
+        static_camera: true,
+        tool_probability: 0.0,
+        ..BandOptions::default()
+    };
+    let renderer = BandRenderer::new(&options).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    renderer
+        .intrinsics()
+        .write_opencv_yaml(&dir.path().join("top.yaml"))
+        .unwrap();
+    let covered_frame = 3u64;
+    for declared_static in [true, false] {
+        let mut rig_text = renderer.rig_toml();
+        if declared_static {
+            rig_text = rig_text.replacen("name = \"top\"", "name = \"top\"\nstatic = true", 1);
+        }
+        std::fs::write(dir.path().join("rig.toml"), &rig_text).unwrap();
+        let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();
+        let mut tracker = RigTracker::new(rig, DetectorParams::default()).unwrap();
+        for frame in 0..u64::from(options.frames) {
+            let rendered = renderer.render_frame(frame).unwrap();
+            let mut image = bgr(&rendered.image);
+            if frame == covered_frame {
+                // A grey tool over each corner marker of the 0.40 m square.
+                let camera = renderer.intrinsics().camera_model();
+                let top_from_board = rendered.setup.board_from_top.inverse();
+                for (x, y) in [(0.2, 0.2), (-0.2, 0.2), (-0.2, -0.2), (0.2, -0.2)] {
+                    let centre = camera
+                        .project(&(top_from_board * nalgebra::Point3::new(x, y, 0.0)))
+                        .unwrap();
+                    let rim = camera
+                        .project(&(top_from_board * nalgebra::Point3::new(x + 0.045, y, 0.0)))
+                        .unwrap();
+                    imgproc::circle(
+                        &mut image,
+                        opencv::core::Point::new(centre.x as i32, centre.y as i32),
+                        (rim - centre).norm() as i32,
+                        opencv::core::Scalar::new(90.0, 90.0, 95.0, 0.0),
+                        -1,
+                        imgproc::LINE_8,
+                        0,
+                    )
+                    .unwrap();
+                }
+            }
+            let result = tracker.track_with_gripper_tips(
+                frame,
+                frame as f64,
+                &[("top".to_string(), &image)],
+                &[],
+            );
+            let band = result.record.band.unwrap();
+            if frame != covered_frame {
+                assert_eq!(band.status, "tracked", "frame {frame}");
+                continue;
+            }
+            if !declared_static {
+                assert_eq!(
+                    band.status, "lost",
+                    "no marker in view, nothing to place the board"
+                );
+                continue;
+            }
+            assert_eq!(band.status, "tracked", "placed by the fused camera");
+            let ours = ClosedLoop::counter_clockwise(
+                band.points
+                    .iter()
+                    .map(|p| Point2::new(p[0], p[1]))
+                    .collect(),
+            );
+            let truth = ClosedLoop::counter_clockwise(
+                rendered
+                    .truth
+                    .centreline
+                    .iter()
+                    .map(|p| Point2::new(p[0], p[1]))
+                    .collect(),
+            );
+            let error = shape_error(&ours, &truth).unwrap();
+            eprintln!("covered markers, placed by the fused camera: {error:?}");
+            assert!(error.hausdorff_mm < 3.0 && error.iou > 0.98, "{error:?}");
+        }
+    }
+}
+
 #[derive(Clone, Copy, PartialEq)]
 enum TipsGiven {
     Yes,

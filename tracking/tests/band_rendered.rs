@@ -213,9 +213,11 @@ fn a_static_band_camera_places_the_band_when_its_markers_are_covered() {
         .unwrap();
     let covered_frame = 3u64;
     for declared_static in [true, false] {
+        // The renderer declares its static camera; the same rig without it.
         let mut rig_text = renderer.rig_toml();
-        if declared_static {
-            rig_text = rig_text.replacen("name = \"top\"", "name = \"top\"\nstatic = true", 1);
+        assert!(rig_text.contains("static = true"));
+        if !declared_static {
+            rig_text = rig_text.replacen("static = true\n", "", 1);
         }
         std::fs::write(dir.path().join("rig.toml"), &rig_text).unwrap();
         let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();

@@ -431,9 +431,16 @@ impl BandRenderer {
         let options = &self.options;
         let mut text = String::new();
         let _ = writeln!(text, "reference = \"{BAND_BOARD}\"\n");
+        // A camera that never moves is declared static: its board pose is
+        // fused over time and places the band when a tool covers the markers.
+        let declared_static = if options.static_camera {
+            "static = true\n"
+        } else {
+            ""
+        };
         let _ = writeln!(
             text,
-            "[[camera]]\nname = \"{TOP_CAMERA}\"\nintrinsics = \"{TOP_CAMERA}.yaml\"\n"
+            "[[camera]]\nname = \"{TOP_CAMERA}\"\nintrinsics = \"{TOP_CAMERA}.yaml\"\n{declared_static}"
         );
         let _ = writeln!(
             text,

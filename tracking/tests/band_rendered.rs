@@ -22,6 +22,29 @@ fn bgr(image: &image::RgbImage) -> Mat {
     bgr
 }
 
+/// The scene's renderer, and a folder holding its camera's intrinsics.
+fn scene(options: &BandOptions) -> (BandRenderer, tempfile::TempDir) {
+    let renderer = BandRenderer::new(options).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    renderer
+        .intrinsics()
+        .write_opencv_yaml(&dir.path().join("top.yaml"))
+        .unwrap();
+    (renderer, dir)
+}
+
+/// A tracker of the rig `rig_text`, written beside the intrinsics in `dir`.
+fn tracker_of(dir: &std::path::Path, rig_text: &str) -> RigTracker {
+    std::fs::write(dir.join("rig.toml"), rig_text).unwrap();
+    let rig = rig::Rig::load(&dir.join("rig.toml")).unwrap();
+    RigTracker::new(rig, DetectorParams::default()).unwrap()
+}
+
+/// A loop of board points as the records and the truth write them.
+fn loop_of(points: &[[f64; 2]]) -> ClosedLoop {
+    ClosedLoop::counter_clockwise(points.iter().map(|p| Point2::new(p[0], p[1])).collect())
+}
+
 #[test]
 fn rendered_band_scenes_meet_the_band_bars() {
     for seed in [4711, 2027] {
@@ -148,15 +171,8 @@ fn a_missed_pulled_apex_is_reported_with_a_sigma_that_covers_it() {
         tool_probability: 0.0,
         ..BandOptions::default()
     };
-    let renderer = BandRenderer::new(&options).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("rig.toml"), renderer.rig_toml()).unwrap();
-    renderer
-        .intrinsics()
-        .write_opencv_yaml(&dir.path().join("top.yaml"))
-        .unwrap();
-    let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();
-    let mut tracker = RigTracker::new(rig, DetectorParams::default()).unwrap();
+    let (renderer, dir) = scene(&options);
+    let mut tracker = tracker_of(dir.path(), &renderer.rig_toml());
     let mut farthest_mm: f64 = 0.0;
     // The shape's first frame is found afresh, the next two followed.
     for frame in 6..=8u64 {
@@ -170,14 +186,7 @@ fn a_missed_pulled_apex_is_reported_with_a_sigma_that_covers_it() {
         );
         let band = result.record.band.unwrap();
         assert_eq!(band.status, "tracked", "frame {frame}");
-        let truth = ClosedLoop::counter_clockwise(
-            rendered
-                .truth
-                .centreline
-                .iter()
-                .map(|p| Point2::new(p[0], p[1]))
-                .collect(),
-        );
+        let truth = loop_of(&rendered.truth.centreline);
         for (point, covariance) in band.points.iter().zip(&band.covariance) {
             let off = truth.distance_to(&Point2::new(point[0], point[1]));
             let sigma = covariance[0].max(covariance[2]).sqrt();
@@ -205,12 +214,7 @@ fn a_static_band_camera_places_the_band_when_its_markers_are_covered() {
         tool_probability: 0.0,
         ..BandOptions::default()
     };
-    let renderer = BandRenderer::new(&options).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    renderer
-        .intrinsics()
-        .write_opencv_yaml(&dir.path().join("top.yaml"))
-        .unwrap();
+    let (renderer, dir) = scene(&options);
     let covered_frame = 3u64;
     for declared_static in [true, false] {
         // The renderer declares its static camera; the same rig without it.
@@ -219,9 +223,7 @@ fn a_static_band_camera_places_the_band_when_its_markers_are_covered() {
         if !declared_static {
             rig_text = rig_text.replacen("static = true\n", "", 1);
         }
-        std::fs::write(dir.path().join("rig.toml"), &rig_text).unwrap();
-        let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();
-        let mut tracker = RigTracker::new(rig, DetectorParams::default()).unwrap();
+        let mut tracker = tracker_of(dir.path(), &rig_text);
         for frame in 0..u64::from(options.frames) {
             let rendered = renderer.render_frame(frame).unwrap();
             let mut image = bgr(&rendered.image);
@@ -267,20 +269,8 @@ fn a_static_band_camera_places_the_band_when_its_markers_are_covered() {
                 continue;
             }
             assert_eq!(band.status, "tracked", "placed by the fused camera");
-            let ours = ClosedLoop::counter_clockwise(
-                band.points
-                    .iter()
-                    .map(|p| Point2::new(p[0], p[1]))
-                    .collect(),
-            );
-            let truth = ClosedLoop::counter_clockwise(
-                rendered
-                    .truth
-                    .centreline
-                    .iter()
-                    .map(|p| Point2::new(p[0], p[1]))
-                    .collect(),
-            );
+            let ours = loop_of(&band.points);
+            let truth = loop_of(&rendered.truth.centreline);
             let error = shape_error(&ours, &truth).unwrap();
             eprintln!("covered markers, placed by the fused camera: {error:?}");
             assert!(error.hausdorff_mm < 3.0 && error.iou > 0.98, "{error:?}");
@@ -297,16 +287,9 @@ enum TipsGiven {
 /// Tracks the scene, asserts the bars and returns the worst Hausdorff, mm.
 fn band_scene_meets_the_bars(options: &BandOptions, tips_given: TipsGiven) -> f64 {
     let seed = options.seed;
-    let renderer = BandRenderer::new(options).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("rig.toml"), renderer.rig_toml()).unwrap();
-    renderer
-        .intrinsics()
-        .write_opencv_yaml(&dir.path().join("top.yaml"))
-        .unwrap();
-    let rig = rig::Rig::load(&dir.path().join("rig.toml")).unwrap();
-    let pegs = rig.band.as_ref().unwrap().pegs.clone();
-    let mut tracker = RigTracker::new(rig, DetectorParams::default()).unwrap();
+    let (renderer, dir) = scene(options);
+    let mut tracker = tracker_of(dir.path(), &renderer.rig_toml());
+    let pegs = tracker.rig().band.as_ref().unwrap().pegs.clone();
     let (mut tracked_frames, mut peg_checks, mut peg_right) = (0, 0, 0);
     let (mut within, mut nodes) = (0usize, 0usize);
     let mut worst_mean: f64 = 0.0;
@@ -335,19 +318,8 @@ fn band_scene_meets_the_bars(options: &BandOptions, tips_given: TipsGiven) -> f6
             continue;
         }
         tracked_frames += 1;
-        let ours = ClosedLoop::counter_clockwise(
-            band.points
-                .iter()
-                .map(|p| Point2::new(p[0], p[1]))
-                .collect(),
-        );
-        let true_loop = ClosedLoop::counter_clockwise(
-            truth
-                .centreline
-                .iter()
-                .map(|p| Point2::new(p[0], p[1]))
-                .collect(),
-        );
+        let ours = loop_of(&band.points);
+        let true_loop = loop_of(&truth.centreline);
         let error = shape_error(&ours, &true_loop).unwrap();
         if error.hausdorff_mm > 3.0 {
             // Where it is off, for whoever has to look into it.

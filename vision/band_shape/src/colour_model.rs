@@ -12,7 +12,7 @@ use opencv::imgproc;
 use opencv::prelude::*;
 use rig::BandSpec;
 
-use crate::extract::{close_mask, opencv, pixel_footprint_m, range_mask};
+use crate::extract::{close_mask, drawing_pixel, opencv, pixel_footprint_m, range_mask};
 use crate::{BandError, ClosedLoop};
 
 /// More than this share of the board area in the rig's band colour, and
@@ -244,10 +244,7 @@ fn board_area_outline(
         (low.x, high.y),
     ]
     .iter()
-    .filter_map(|&(x, y)| {
-        let pixel = camera.project(&(camera_from_board * Point3::new(x, y, 0.0)))?;
-        Some(Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
-    })
+    .filter_map(|&(x, y)| drawing_pixel(camera, &camera_from_board, Point2::new(x, y), 0.0))
     .collect()
 }
 

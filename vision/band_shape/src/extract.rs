@@ -301,6 +301,18 @@ fn morphology(mask: &Mat, operation: i32, size: i32) -> Result<Mat, BandError> {
     Ok(closed)
 }
 
+/// The pixel, rounded for OpenCV's drawing, where the camera sees the point
+/// `point` of the plane `z = height_m` (board frame).
+pub(crate) fn drawing_pixel(
+    camera: &CameraModel,
+    camera_from_board: &Pose,
+    point: Point2<f64>,
+    height_m: f64,
+) -> Option<Point> {
+    let pixel = camera.project(&(camera_from_board * Point3::new(point.x, point.y, height_m)))?;
+    Some(Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
+}
+
 /// The point of the plane `z = height` (board frame) seen at `pixel`.
 pub(crate) fn on_band_plane(
     camera: &CameraModel,
@@ -440,8 +452,12 @@ pub(crate) fn resample_with_arcs(loop_: &ClosedLoop, spacing_m: f64) -> (ClosedL
         }
         walked += segment;
     }
-    let resampled = ClosedLoop::counter_clockwise(points.clone());
-    if resampled.points_in_board != points {
+    let mut resampled = ClosedLoop {
+        points_in_board: points,
+    };
+    // Made counter-clockwise as every loop is, its arcs turned with it.
+    if resampled.signed_area_m2() < 0.0 {
+        resampled.points_in_board.reverse();
         arcs.reverse();
     }
     (resampled, arcs)

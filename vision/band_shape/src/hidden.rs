@@ -2,11 +2,11 @@
 //! placed from the robots' kinematics (gripper tips).
 
 use geometry::{CameraModel, Pose};
-use nalgebra::{Point2, Point3, Vector2};
+use nalgebra::{Point2, Vector2};
 use opencv::core::{Mat, Point, Scalar, Vector};
 use opencv::imgproc;
 
-use crate::extract::opencv;
+use crate::extract::{drawing_pixel, opencv};
 use crate::BandError;
 
 /// Points on a disc's outline when it is blanked out of a mask.
@@ -47,10 +47,7 @@ pub(crate) fn blank_hidden(
                 let angle = std::f64::consts::TAU * k as f64 / OUTLINE_POINTS as f64;
                 let on_plane =
                     disc.centre_in_board + Vector2::new(angle.cos(), angle.sin()) * disc.radius_m;
-                let pixel = camera.project(
-                    &(camera_from_board * Point3::new(on_plane.x, on_plane.y, height_m)),
-                )?;
-                Some(Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
+                drawing_pixel(camera, &camera_from_board, on_plane, height_m)
             })
             .collect();
         if outline.len() < 3 {

@@ -5,13 +5,12 @@
 //! loop that explains the band's pixels leaves nothing but slivers.
 
 use geometry::{CameraModel, Pose};
-use nalgebra::Point3;
 use opencv::core::{Mat, Point, Rect, Scalar, Vector, CV_8UC1};
 use opencv::imgproc;
 use opencv::prelude::*;
 use rig::BandSpec;
 
-use crate::extract::{opencv, pixel_footprint_m};
+use crate::extract::{drawing_pixel, opencv, pixel_footprint_m, resample_with_arcs};
 use crate::hidden::{blank_hidden, HiddenDisc};
 use crate::{BandError, ClosedLoop};
 
@@ -50,9 +49,7 @@ pub(crate) fn unexplained_stroke_m(
     let footprint_m = pixel_footprint_m(camera, board_from_camera, band.height_m);
     let camera_from_board = board_from_camera.inverse();
     let pixel_of = |point: &nalgebra::Point2<f64>| {
-        camera
-            .project(&(camera_from_board * Point3::new(point.x, point.y, band.height_m)))
-            .map(|pixel| Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
+        drawing_pixel(camera, &camera_from_board, *point, band.height_m)
     };
     let pixels: Vec<Point> = centreline
         .points_in_board
@@ -150,15 +147,13 @@ pub(crate) fn unexplained_stroke_m(
     }
     // Where along the loop each stroke touches it (placed at the loop's
     // points at most a millimetre apart, whatever its own spacing).
-    let dense = centreline.densified(CONTACT_SPACING_M);
-    let mut walked = 0.0;
-    let mut nodes: Vec<(Point, f64)> = Vec::with_capacity(dense.len());
-    for (a, b) in dense.segments() {
-        if let Some(pixel) = pixel_of(&a) {
-            nodes.push((pixel, walked));
-        }
-        walked += (b - a).norm();
-    }
+    let (dense, arcs) = resample_with_arcs(centreline, CONTACT_SPACING_M);
+    let nodes: Vec<(Point, f64)> = dense
+        .points_in_board
+        .iter()
+        .zip(arcs)
+        .filter_map(|(point, arc)| Some((pixel_of(point)?, arc)))
+        .collect();
     let mut contacts: Vec<Vec<f64>> = vec![Vec::new(); count as usize];
     let label_data = labels.data_typed::<i32>().map_err(opencv("labels"))?;
     let touching_data = touching.data_bytes().map_err(opencv("touching"))?;
@@ -172,7 +167,7 @@ pub(crate) fn unexplained_stroke_m(
             contacts[*label as usize].push(arc_nearest(&nodes, pixel));
         }
     }
-    let loop_length_m = dense.length_m();
+    let loop_length_m = centreline.length_m();
     let mut longest_m: f64 = 0.0;
     for (label, arcs) in contacts.iter_mut().enumerate().skip(1) {
         if stretch_between_contacts(arcs, loop_length_m) < MIN_DETOUR_GAP_M {
@@ -261,8 +256,7 @@ mod tests {
                 .densified(0.5e-3)
                 .points_in_board
                 .iter()
-                .filter_map(|p| camera.project(&(camera_from_board * Point3::new(p.x, p.y, 0.01))))
-                .map(|pixel| Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
+                .filter_map(|p| drawing_pixel(camera, &camera_from_board, *p, 0.01))
                 .collect();
             let lines: Vector<Vector<Point>> = std::iter::once(points).collect();
             let thickness = (WIDTH_M * 1000.0 / 0.59).round() as i32;
@@ -345,8 +339,7 @@ mod tests {
         let corners: Vector<Point> = pad
             .points_in_board
             .iter()
-            .filter_map(|p| camera.project(&(camera_from_board * Point3::new(p.x, p.y, 0.01))))
-            .map(|pixel| Point::new(pixel.x.round() as i32, pixel.y.round() as i32))
+            .filter_map(|p| drawing_pixel(&camera, &camera_from_board, *p, 0.01))
             .collect();
         let polygons: Vector<Vector<Point>> = std::iter::once(corners).collect();
         imgproc::fill_poly(

@@ -137,8 +137,7 @@ pub fn solve_single_marker_pose(
     // Seen face-on, the two solutions are tilts the noise itself makes: the
     // rival must be a distinct pose, many rotation σ from the best.
     if let Some((rival_pose, _)) = rival {
-        let covariance = &estimate.camera_from_target.covariance;
-        let rotation_sigma = (covariance[(3, 3)] + covariance[(4, 4)] + covariance[(5, 5)]).sqrt();
+        let (_, rotation_sigma) = estimate.camera_from_target.sigmas();
         let separation = rival_pose
             .rotation
             .angle_to(&estimate.camera_from_target.pose.rotation);
